@@ -1,0 +1,1 @@
+"""revlight's config groups (installed as the package ``revlight.conf`` for Hydra)."""

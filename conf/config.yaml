@@ -1,0 +1,27 @@
+# revlight's defaults list. Every group is a registry kind (its options are registered
+# names) or trainer/logger; an experiment (+experiment=NAME) overrides what it needs.
+defaults:
+  - task: list        # what to run: task=list shows every registered component
+  - data: null        # dataset: data=synth, kitti2015, folder, ...
+  - matcher: null     # traditional stereo matcher: matcher=opencv_sgbm, ...
+  - filter: none      # confidence filter of the matcher's disparities
+  - completion: null  # monocular completion network
+  - consensus: null   # consensus distillation settings
+  - backbone: null    # deep stereo network
+  - proxy: null       # proxy source that supervises the stereo network
+  - loss: null        # training loss
+  - trainer: default  # Lightning Trainer arguments
+  - logger: csv       # training logger
+  - _self_
+
+output_dir: ${hydra:runtime.output_dir}  # where a task writes its files
+seed: 0  # seed of every random draw
+
+hydra:
+  run:
+    dir: outputs/${task.name}/${now:%Y-%m-%d_%H-%M-%S}  # one folder per run
+  sweep:
+    dir: multirun/${task.name}/${now:%Y-%m-%d_%H-%M-%S}  # one folder per sweep
+    subdir: ${hydra.job.num}  # one subfolder per job of the sweep
+  job:
+    chdir: false  # tasks write under output_dir; the working directory stays put

@@ -1,0 +1,2 @@
+# Keep every pixel that holds a disparity.
+name: none  # registered filter

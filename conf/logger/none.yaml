@@ -1,0 +1,2 @@
+# No training logger.
+type: none  # nothing is logged

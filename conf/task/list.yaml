@@ -1,0 +1,2 @@
+# Print every registered component: kind, name, provider package, module.
+name: list  # registered task

@@ -1,0 +1,4 @@
+# Train on the CPU.
+defaults:
+  - default
+accelerator: cpu  # force the CPU

@@ -1,0 +1,5 @@
+# Train on one GPU, mixed precision.
+defaults:
+  - default
+accelerator: gpu       # CUDA
+precision: 16-mixed    # mixed precision

@@ -1,0 +1,10 @@
+"""revlight-opencv: OpenCV's StereoSGBM and StereoBM as revlight matchers.
+
+revlight loads this module through the entry point ``revlight.plugins``; the registrations
+below are lazy, so OpenCV is imported only when one of the matchers is built.
+"""
+
+import revlight
+
+revlight.register("matcher", "opencv_sgbm", "revlight_opencv.matchers:OpenCVSGBM")
+revlight.register("matcher", "opencv_bm", "revlight_opencv.matchers:OpenCVBM")

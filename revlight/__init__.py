@@ -1,0 +1,67 @@
+"""revlight: self-supervised deep stereo from traditional matching and monocular distillation.
+
+The public API (see docs/architecture.md and docs/plugins.md)::
+
+    import revlight
+    revlight.available("matcher")
+    matcher = revlight.build("matcher", "opencv_sgbm", max_disp=64)
+    matching = matcher(left, right)          # revlight.Matching
+
+    @revlight.register("matcher", "sad")
+    class SAD(revlight.Matcher):
+        def cost_volume(self, left, right): ...
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from revlight.registry import (
+    KINDS,
+    ContractError,
+    RegistryError,
+    available,
+    build,
+    build_from_config,
+    describe,
+    register,
+    registry,
+)
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "KINDS",
+    "ContractError",
+    "Matcher",
+    "Matching",
+    "RegistryError",
+    "available",
+    "build",
+    "build_from_config",
+    "compose",
+    "describe",
+    "register",
+    "registry",
+    "build_cost_volume",
+    "winner_take_all",
+]
+
+# Heavy names (torch, Hydra) are imported on first use, so `import revlight` stays light.
+_LAZY = {
+    "Matcher": "revlight.matching.base",
+    "Matching": "revlight.matching.base",
+    "winner_take_all": "revlight.matching.base",
+    "build_cost_volume": "revlight.matching.base",
+    "compose": "revlight.app",
+}
+
+
+def __getattr__(name: str) -> Any:
+    if name in _LAZY:
+        import importlib
+
+        value = getattr(importlib.import_module(_LAZY[name]), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'revlight' has no attribute '{name}'")

@@ -1,0 +1,55 @@
+"""The Hydra app: ``python -m revlight [overrides]`` and the ``revlight`` script.
+
+Configs live in the top-level ``conf/`` folder, installed as the package ``revlight.conf``;
+plugin ``conf/`` folders join the search path. ``task.name`` picks the registered task.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Sequence
+from typing import Any
+
+from omegaconf import DictConfig
+
+from revlight import plugins
+from revlight.registry import registry
+
+CONFIG_MODULE = "revlight.conf"
+CONFIG_NAME = "config"
+VERSION_BASE = "1.3"
+
+log = logging.getLogger("revlight")
+
+
+def run(cfg: DictConfig) -> Any:
+    """Run the task the config names (``cfg.task.name``) and return what it returns."""
+    tasks = registry("task")
+    name = cfg.task.name
+    entry = tasks.describe(name)
+    log.info("running task '%s' from %s (%s)", name, entry.provider, entry.module)
+    return tasks.get(name)(cfg)
+
+
+def main() -> None:
+    """Console entry: compose the config from the command line and run its task."""
+    import hydra
+
+    plugins.install_search_path()
+    hydra.main(
+        version_base=VERSION_BASE, config_path=f"pkg://{CONFIG_MODULE}", config_name=CONFIG_NAME
+    )(run)()
+
+
+def compose(overrides: Sequence[str] = (), config_name: str = CONFIG_NAME) -> DictConfig:
+    """The config ``python -m revlight <overrides>`` would run, plugin configs included.
+
+    Keys that read Hydra's runtime (``output_dir``) resolve only inside the app: pass
+    ``output_dir=...`` among the overrides to use the result with :func:`run`.
+    """
+    from hydra import compose as hydra_compose
+    from hydra import initialize_config_module
+
+    plugins.install_search_path()
+    with initialize_config_module(config_module=CONFIG_MODULE, version_base=VERSION_BASE):
+        return hydra_compose(config_name=config_name, overrides=list(overrides))

@@ -1,0 +1,176 @@
+"""The matcher contract shared by every matcher, built-in or plugin.
+
+A matcher turns a rectified pair into a cost volume ``B x (max_disp+1) x H x W`` (lower cost
+= better match; candidate ``d`` compares left pixel ``x`` with right pixel ``x - d``;
+impossible candidates are ``+inf``). The shared :func:`winner_take_all` turns that volume into
+disparities for both views, so a new matcher implements ``cost_volume`` alone.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+
+import torch
+from torch import Tensor
+
+from revlight.registry import ContractError
+
+#: Elements of one chunk of temporaries in :func:`winner_take_all` (64 MiB of float32).
+CHUNK_ELEMENTS = 1 << 24
+
+
+@dataclasses.dataclass
+class Matching:
+    """What a matcher returns.
+
+    Attributes:
+        disparity: B x 1 x H x W float32, left view, pixels; 0 = invalid.
+        disparity_right: B x 1 x H x W float32, right view (right x matches left x + d), or
+            None when the matcher cannot give it.
+        cost: the cost volume B x (max_disp+1) x H x W, or None when the matcher has none
+            (OpenCV's); filters that need costs say so.
+    """
+
+    disparity: Tensor
+    disparity_right: Tensor | None = None
+    cost: Tensor | None = None
+
+
+def check_pair(left: Tensor, right: Tensor) -> None:
+    """Check a stereo pair: float tensors B x C x H x W (C = 1 or 3) of the same shape."""
+    for view, image in (("left", left), ("right", right)):
+        if not isinstance(image, Tensor):
+            raise TypeError(f"the {view} image must be a torch.Tensor, got {type(image).__name__}")
+        if image.dim() != 4 or image.shape[1] not in (1, 3):
+            raise ValueError(
+                f"the {view} image must be B x 3 x H x W (or B x 1 x H x W), got "
+                f"{tuple(image.shape)}"
+            )
+        if not image.is_floating_point():
+            raise TypeError(f"the {view} image must be float in [0, 1], got {image.dtype}")
+    if left.shape != right.shape:
+        raise ValueError(
+            f"left and right images differ in shape: {tuple(left.shape)} vs {tuple(right.shape)}"
+        )
+
+
+def build_cost_volume(
+    left: Tensor,
+    right: Tensor,
+    max_disp: int,
+    cost_fn: Callable[[Tensor, Tensor], Tensor],
+    chunk_elements: int = CHUNK_ELEMENTS,
+) -> Tensor:
+    """A cost volume from a per-pixel comparison of features, in bounded chunks.
+
+    The right features are shifted by every candidate disparity as strided views of one
+    padded copy, a chunk of candidates at a time, so no more than about ``chunk_elements``
+    shifted values exist at once.
+
+    Args:
+        left: B x C x H x W features of the left view (the image itself, or a transform).
+        right: B x C x H x W features of the right view.
+        max_disp: the largest candidate disparity D.
+        cost_fn: ``cost_fn(left B x C x 1 x H x W, shifted B x C x k x H x W)`` ->
+            B x k x H x W costs of k consecutive candidates (lower = better), where
+            ``shifted[:, :, i, y, x] = right[:, :, y, x - d_i]``.
+        chunk_elements: bound on the elements of one chunk of shifted features.
+
+    Returns:
+        B x (D+1) x H x W float32, +inf where ``x - d < 0``.
+    """
+    batch, channels, height, width = right.shape
+    ncand = max_disp + 1
+    cost = torch.empty(batch, ncand, height, width, dtype=torch.float32, device=right.device)
+    # Window k of the padded rows starts at column k and holds right[x - (max_disp - k)].
+    windows = torch.nn.functional.pad(right, (max_disp, 0)).unfold(3, width, 1)
+    step = max(1, chunk_elements // max(1, batch * channels * height * width))
+    for d0 in range(0, ncand, step):
+        d1 = min(ncand, d0 + step)
+        shifted = windows[:, :, :, max_disp - d1 + 1:max_disp - d0 + 1].flip(3)
+        cost[:, d0:d1] = cost_fn(left.unsqueeze(2), shifted.permute(0, 1, 3, 2, 4))
+    x = torch.arange(width, device=right.device)
+    d = torch.arange(ncand, device=right.device)
+    return cost.masked_fill_((x[None, :] < d[:, None]).view(1, ncand, 1, width), torch.inf)
+
+
+def winner_take_all(cost: Tensor, chunk_elements: int = CHUNK_ELEMENTS) -> Matching:
+    """Disparities of both views from a cost volume, by winner-take-all.
+
+    The left disparity at x is the candidate of lowest cost. The right view reads the same
+    volume: right pixel x matches left pixel x + d, so its costs are ``cost[d, y, x + d]``.
+    Ties go to the smaller disparity; NaN counts as +inf; a pixel with no finite candidate
+    gets 0 (invalid). Rows are processed in chunks so the temporaries stay bounded.
+
+    Args:
+        cost: B x (D+1) x H x W, lower = better.
+        chunk_elements: bound on the elements of one chunk's temporaries.
+
+    Returns:
+        Matching with ``disparity`` and ``disparity_right`` (B x 1 x H x W float32) and
+        ``cost`` (the input volume).
+    """
+    if cost.dim() != 4:
+        raise ValueError(f"a cost volume is B x (D+1) x H x W, got {tuple(cost.shape)}")
+    batch, ncand, height, width = cost.shape
+    left = torch.empty(batch, 1, height, width, dtype=torch.float32, device=cost.device)
+    right = torch.empty_like(left)
+    x = torch.arange(width, device=cost.device)
+    d = torch.arange(ncand, device=cost.device)
+    index = x[None, :] + d[:, None]  # D+1 x W: the left column each right pixel reads
+    outside = (index >= width).view(1, ncand, 1, width)
+    index = index.clamp_(max=width - 1).view(1, ncand, 1, width)
+    rows = max(1, chunk_elements // max(1, batch * ncand * width))
+    for y0 in range(0, height, rows):
+        chunk = cost[:, :, y0:y0 + rows]
+        chunk = torch.where(torch.isnan(chunk), torch.inf, chunk)
+        left[:, :, y0:y0 + rows] = _argmin_or_zero(chunk)
+        from_right = chunk.gather(3, index.expand(batch, ncand, chunk.shape[2], width))
+        right[:, :, y0:y0 + rows] = _argmin_or_zero(from_right.masked_fill_(outside, torch.inf))
+    return Matching(disparity=left, disparity_right=right, cost=cost)
+
+
+def _argmin_or_zero(cost: Tensor) -> Tensor:
+    best, arg = cost.min(dim=1, keepdim=True)
+    return torch.where(torch.isfinite(best), arg.to(torch.float32), 0.0)
+
+
+class Matcher:
+    """Base class of matchers.
+
+    Subclasses implement :meth:`cost_volume`; calling the matcher runs it and the shared
+    winner-take-all. A matcher with no cost volume (a wrapped library) overrides
+    ``__call__`` instead and returns ``Matching(..., cost=None)``.
+
+    Args:
+        max_disp: the largest candidate disparity; the volume has ``max_disp + 1`` candidates.
+    """
+
+    def __init__(self, max_disp: int = 192) -> None:
+        if isinstance(max_disp, bool) or not isinstance(max_disp, int) or max_disp < 1:
+            raise ValueError(f"max_disp must be a positive integer, got {max_disp!r}")
+        self.max_disp = max_disp
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}(max_disp={self.max_disp})"
+
+    def cost_volume(self, left: Tensor, right: Tensor) -> Tensor:
+        """Matching costs B x (max_disp+1) x H x W of a pair B x C x H x W (lower = better)."""
+        raise NotImplementedError(
+            f"{type(self).__name__} implements neither cost_volume(left, right) nor __call__"
+        )
+
+    def __call__(self, left: Tensor, right: Tensor) -> Matching:
+        """Match a pair: B x 3 x H x W float32 in [0, 1] each -> :class:`Matching`."""
+        check_pair(left, right)
+        cost = self.cost_volume(left, right)
+        batch, _, height, width = left.shape
+        expected = (batch, self.max_disp + 1, height, width)
+        if not isinstance(cost, Tensor) or tuple(cost.shape) != expected:
+            got = tuple(cost.shape) if isinstance(cost, Tensor) else type(cost).__name__
+            raise ContractError(
+                f"{type(self).__name__}.cost_volume must return B x (max_disp+1) x H x W = "
+                f"{expected}, got {got}"
+            )
+        return winner_take_all(cost)
