@@ -25,3 +25,7 @@ hydra:
     subdir: ${hydra.job.num}  # one subfolder per job of the sweep
   job:
     chdir: false  # tasks write under output_dir; the working directory stays put
+  job_logging:
+    handlers:
+      console:
+        stream: ext://sys.stderr  # logs to stderr; stdout holds what a task prints
