@@ -27,7 +27,7 @@ import warnings
 from collections.abc import Iterable
 from pathlib import Path
 
-from revlight.registry import providing
+from revlight.registry import REGISTRIES, providing
 
 GROUP = "revlight.plugins"
 ENV_DISABLE = "REVLIGHT_NO_PLUGINS"
@@ -120,6 +120,7 @@ def load(eps: Iterable[importlib.metadata.EntryPoint] | None = None) -> list[Plu
     for ep in entry_points() if eps is None else eps:
         module = ep.value.partition(":")[0].strip()
         plugin = Plugin(ep.name, _package_of(ep), ep.value, _conf_dir(module))
+        before = {kind: set(reg._entries) for kind, reg in REGISTRIES.items()}
         try:
             with providing(plugin.package):
                 obj = ep.load()
@@ -131,6 +132,10 @@ def load(eps: Iterable[importlib.metadata.EntryPoint] | None = None) -> list[Plu
                     obj()
         except Exception as exc:  # a broken plugin must not break the core
             plugin.error = exc
+            # Half a plugin is worse than none: drop what it registered before it failed.
+            for kind, reg in REGISTRIES.items():
+                for name in set(reg._entries) - before[kind]:
+                    reg.remove(name)
             warnings.warn(
                 f"revlight plugin package '{plugin.package}' (entry point {ep.name} = "
                 f"{ep.value}) failed to load: {type(exc).__name__}: {exc}; its components "
@@ -169,13 +174,17 @@ def reset() -> None:
     _state.plugins.clear()
 
 
-def failure_for(kind: str, name: str) -> tuple[str, BaseException] | None:
-    """Why ``name`` of ``kind`` is missing, if a failed plugin explains it.
+def failure_for(kind: str, name: str) -> tuple[str, BaseException | None] | None:
+    """Why ``name`` of ``kind`` may be missing: plugins switched off, or a failed plugin.
 
     Returns:
         ``(message, exception)``: the failed plugin that ships a config for the name, or
-        else every failed plugin; None when all plugins loaded.
+        else every failed plugin (exception: the failure), or plugins being off (exception
+        None); None when nothing explains it.
     """
+    if disabled() and not _state.plugins:
+        return (f"plugins are off ({ENV_DISABLE} is set), so no plugin package's components "
+                f"are registered", None)
     failed = [p for p in _state.plugins if p.error is not None]
     if not failed:
         return None

@@ -302,7 +302,9 @@ class Registry:
             )
         return obj
 
-    def _unknown(self, name: str, failure: tuple[str, BaseException] | None) -> RegistryError:
+    def _unknown(
+        self, name: str, failure: tuple[str, BaseException | None] | None
+    ) -> RegistryError:
         names = sorted(self._entries)
         listing = ", ".join(
             f"{n} (from {self._entries[n].provider})" if self._entries[n].provider != "revlight"
@@ -331,7 +333,7 @@ def _same_target(a: Any, b: Any) -> bool:
         return False
 
 
-def _failure_cause(kind: str, name: str) -> tuple[str, BaseException] | None:
+def _failure_cause(kind: str, name: str) -> tuple[str, BaseException | None] | None:
     """Why ``name`` may be missing: a plugin that failed to load (message, its exception)."""
     from revlight import plugins  # local: plugins imports this module
 
@@ -356,7 +358,7 @@ def check_arguments(factory: Any, kwargs: dict[str, Any], what: str) -> None:
         for k in unknown:
             match = difflib.get_close_matches(k, accepted, n=1)
             if match:
-                hints.append(f"'{k}' -> '{match[0]}'")
+                hints.append(f"'{match[0]}' for '{k}'")
         message = (
             f"{what} got unexpected argument(s) {', '.join(repr(k) for k in unknown)}; "
             f"accepted: {', '.join(accepted) or 'none'}"

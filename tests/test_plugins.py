@@ -52,7 +52,12 @@ GOOD = {
     "fakeplug_good/conf/task/fakeplug_hello.yaml": "name: fakeplug_hello\ngreeting: hi\n",
 }
 BROKEN = {
-    "fakeplug_broken/__init__.py": "raise ImportError('needs libfoo, which is not installed')\n",
+    "fakeplug_broken/__init__.py": """
+        import revlight
+
+        revlight.register("matcher", "fakeplug_half", "fakeplug_broken:Half")
+        raise ImportError("needs libfoo, which is not installed")
+    """,
     "fakeplug_broken/conf/matcher/fakeplug_broken_sgm.yaml": "name: fakeplug_broken_sgm\n",
 }
 CALLABLE = {
@@ -112,6 +117,8 @@ def test_broken_plugin_warns_once_and_core_keeps_working(fake_plugins):
     assert "needs libfoo" in messages[0]
     assert "list" in revlight.available("task")
     assert "fakeplug_absdiff" in revlight.available("matcher")
+    # What it registered before failing is withdrawn: its components are unavailable.
+    assert "fakeplug_half" not in revlight.available("matcher")
 
 
 def test_component_of_broken_plugin_reraises_its_cause(fake_plugins):
@@ -146,6 +153,8 @@ def test_no_plugins_switch(monkeypatch, isolated_registries):
     plugins.reset()
     revlight.available("matcher")
     assert calls == [] and plugins.conf_dirs() == []
+    with pytest.raises(RegistryError, match=r"plugins are off \(REVLIGHT_NO_PLUGINS is set\)"):
+        revlight.describe("matcher", "from_some_plugin")
     monkeypatch.setenv(plugins.ENV_DISABLE, "0")
     revlight.available("matcher")
     assert calls == [1]

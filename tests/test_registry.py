@@ -99,7 +99,7 @@ def test_unknown_argument_names_accepted_ones(reg):
     message = str(info.value)
     assert "unexpected argument(s) 'colur'" in message
     assert "accepted: size, colour" in message
-    assert "'colur' -> 'colour'" in message
+    assert "(did you mean 'colour' for 'colur'?)" in message
 
 
 def test_missing_argument_is_named(reg):
