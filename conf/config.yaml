@@ -24,7 +24,10 @@ hydra:
     dir: multirun/${task.name}/${now:%Y-%m-%d_%H-%M-%S}  # one folder per sweep
     subdir: ${hydra.job.num}  # one subfolder per job of the sweep
   job:
+    name: revlight  # names Hydra's log file
     chdir: false  # tasks write under output_dir; the working directory stays put
+  help:
+    app_name: revlight  # python -m revlight --help
   job_logging:
     handlers:
       console:

@@ -27,7 +27,7 @@ def run(cfg: DictConfig) -> Any:
     tasks = registry("task")
     name = cfg.task.name
     entry = tasks.describe(name)
-    log.info("running task '%s' from %s (%s)", name, entry.provider, entry.module)
+    log.info("running %s", entry)
     return tasks.get(name)(cfg)
 
 

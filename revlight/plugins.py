@@ -120,7 +120,7 @@ def load(eps: Iterable[importlib.metadata.EntryPoint] | None = None) -> list[Plu
     for ep in entry_points() if eps is None else eps:
         module = ep.value.partition(":")[0].strip()
         plugin = Plugin(ep.name, _package_of(ep), ep.value, _conf_dir(module))
-        before = {kind: set(reg._entries) for kind, reg in REGISTRIES.items()}
+        before = {kind: reg.snapshot() for kind, reg in REGISTRIES.items()}
         try:
             with providing(plugin.package):
                 obj = ep.load()
@@ -134,8 +134,7 @@ def load(eps: Iterable[importlib.metadata.EntryPoint] | None = None) -> list[Plu
             plugin.error = exc
             # Half a plugin is worse than none: drop what it registered before it failed.
             for kind, reg in REGISTRIES.items():
-                for name in set(reg._entries) - before[kind]:
-                    reg.remove(name)
+                reg.restore(before[kind])
             warnings.warn(
                 f"revlight plugin package '{plugin.package}' (entry point {ep.name} = "
                 f"{ep.value}) failed to load: {type(exc).__name__}: {exc}; its components "

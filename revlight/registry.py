@@ -55,6 +55,9 @@ class Entry:
     target: Any
     provider: str
 
+    def __str__(self) -> str:
+        return f"{self.kind} '{self.name}' from {self.provider} ({self.module})"
+
     @property
     def module(self) -> str:
         """The module that defines the component (known without importing it)."""
@@ -254,6 +257,14 @@ class Registry:
     def remove(self, name: str) -> None:
         self._entries.pop(name, None)
 
+    def snapshot(self) -> dict[str, Entry]:
+        """A copy of the entries, without loading plugins (see :meth:`restore`)."""
+        return dict(self._entries)
+
+    def restore(self, snapshot: dict[str, Entry]) -> None:
+        """Put back the entries of an earlier :meth:`snapshot`."""
+        self._entries = dict(snapshot)
+
     # -- lookup -------------------------------------------------------------------------
     def _before_lookup(self) -> None:
         if self._hook is not None:
@@ -292,7 +303,7 @@ class Registry:
         entry = self.describe(name)
         factory = entry.load()
         check_arguments(factory, kwargs, f"{self.kind} '{name}' ({entry.provider})")
-        log.info("building %s '%s' from %s (%s)", self.kind, name, entry.provider, entry.module)
+        log.info("building %s", entry)
         obj = factory(**kwargs)
         check = self.contract.check
         if check is not None and not check(obj):

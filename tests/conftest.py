@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import copy
 import sys
 
 import pytest
@@ -15,13 +14,12 @@ from revlight.registry import REGISTRIES
 def isolated_registries():
     """Let a test register into the global registries and load fake plugins, then undo it."""
     plugins.autoload()  # the installed plugins, so the snapshot holds them
-    saved = {kind: copy.copy(reg._entries) for kind, reg in REGISTRIES.items()}
+    saved = {kind: reg.snapshot() for kind, reg in REGISTRIES.items()}
     saved_plugins = list(plugins._state.plugins)
     saved_modules = set(sys.modules)
     yield REGISTRIES
     for kind, reg in REGISTRIES.items():
-        reg._entries.clear()
-        reg._entries.update(saved[kind])
+        reg.restore(saved[kind])
     plugins._state.plugins[:] = saved_plugins
     plugins._state.loaded = True
     for name in set(sys.modules) - saved_modules:
