@@ -2,7 +2,7 @@
 # names) or trainer/logger; an experiment (+experiment=NAME) overrides what it needs.
 defaults:
   - task: list        # what to run: task=list shows every registered component
-  - data: null        # dataset: data=synth, kitti2015, folder, ...
+  - data: synth       # dataset: the embedded synthetic one unless data=kitti2015, ...
   - matcher: null     # traditional stereo matcher: matcher=opencv_sgbm, ...
   - filter: none      # confidence filter of the matcher's disparities
   - completion: null  # monocular completion network
@@ -16,6 +16,9 @@ defaults:
 
 output_dir: ${hydra:runtime.output_dir}  # where a task writes its files
 seed: 0  # seed of every random draw
+proxies: null  # folder of proxy disparities (<id>.png) a task reads
+predictions: null  # folder of predicted disparities (<id>.png) to evaluate
+ckpt: null  # checkpoint a task loads
 
 hydra:
   run:

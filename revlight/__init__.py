@@ -18,6 +18,7 @@ from typing import Any
 
 from revlight.registry import (
     KINDS,
+    ArgumentError,
     ContractError,
     RegistryError,
     available,
@@ -32,6 +33,7 @@ __version__ = "0.1.0"
 
 __all__ = [
     "KINDS",
+    "ArgumentError",
     "ContractError",
     "Matcher",
     "Matching",

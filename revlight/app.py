@@ -7,6 +7,7 @@ plugin ``conf/`` folders join the search path. ``task.name`` picks the registere
 from __future__ import annotations
 
 import logging
+import sys
 from collections.abc import Sequence
 from typing import Any
 
@@ -31,6 +32,20 @@ def run(cfg: DictConfig) -> Any:
     return tasks.get(name)(cfg)
 
 
+def _run_cli(cfg: DictConfig) -> Any:
+    """:func:`run`, with the user's mistakes (bad data, unknown names, bad arguments) told
+    in one line that names the file or the name, instead of a traceback."""
+    from revlight.data.io import DataError
+    from revlight.registry import ArgumentError, ContractError, RegistryError
+
+    try:
+        return run(cfg)
+    except (DataError, RegistryError, ContractError, ArgumentError) as exc:
+        log.debug("failed", exc_info=True)
+        print(f"error: {exc}", file=sys.stderr)
+        sys.exit(1)
+
+
 def main() -> None:
     """Console entry: compose the config from the command line and run its task."""
     import hydra
@@ -38,7 +53,7 @@ def main() -> None:
     plugins.install_search_path()
     hydra.main(
         version_base=VERSION_BASE, config_path=f"pkg://{CONFIG_MODULE}", config_name=CONFIG_NAME
-    )(run)()
+    )(_run_cli)()
 
 
 def compose(overrides: Sequence[str] = (), config_name: str = CONFIG_NAME) -> DictConfig:

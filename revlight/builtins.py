@@ -5,10 +5,22 @@ Add a built-in by writing its module and one line below, plus its config in ``co
 """
 
 BUILTINS: dict[str, dict[str, str]] = {
+    "dataset": {
+        "drivingstereo": "revlight.data.datasets.drivingstereo:DrivingStereo",
+        "eth3d": "revlight.data.datasets.middlebury:ETH3D",
+        "folder": "revlight.data.datasets.folder:Folder",
+        "kitti2012": "revlight.data.datasets.kitti:KITTI2012",
+        "kitti2015": "revlight.data.datasets.kitti:KITTI2015",
+        "middlebury": "revlight.data.datasets.middlebury:Middlebury",
+        "synth": "revlight.data.datasets.kitti:Synth",
+    },
     "filter": {
         "none": "revlight.filters.basic:KeepValid",
     },
     "task": {
+        "check_data": "revlight.tasks.check_data:check_data",
+        "evaluate": "revlight.tasks.evaluate:evaluate",
         "list": "revlight.tasks.list:list_components",
+        "synth": "revlight.tasks.synth:synth",
     },
 }

@@ -35,6 +35,10 @@ class RegistryError(LookupError):
     """A name is unknown to a registry, or its provider failed to load."""
 
 
+class ArgumentError(TypeError):
+    """A component was given an unknown keyword argument, or lacks a required one."""
+
+
 class ContractError(TypeError):
     """A component was built but does not honour the contract of its kind."""
 
@@ -297,7 +301,7 @@ class Registry:
 
         Raises:
             RegistryError: ``name`` is not registered (lists names, close matches, providers).
-            TypeError: an argument is unknown or a required one is missing (names them).
+            ArgumentError: an argument is unknown or a required one is missing (names them).
             ContractError: the result does not honour the kind's contract.
         """
         entry = self.describe(name)
@@ -376,14 +380,14 @@ def check_arguments(factory: Any, kwargs: dict[str, Any], what: str) -> None:
         )
         if hints:
             message += f" (did you mean {', '.join(hints)}?)"
-        raise TypeError(message)
+        raise ArgumentError(message)
     missing = [
         p.name for p in params
         if p.default is p.empty and p.name not in kwargs
         and p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)
     ]
     if missing:
-        raise TypeError(
+        raise ArgumentError(
             f"{what} needs argument(s) {', '.join(repr(k) for k in missing)}; "
             f"accepted: {', '.join(accepted)}"
         )

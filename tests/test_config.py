@@ -61,6 +61,17 @@ def test_option_composes_and_names_a_component(group, option, tmp_path):
         assert set(node) <= accepted, set(node) - accepted
     elif group == "logger":
         build_logger(node, str(tmp_path))
+    elif group == "data":
+        # The dataset's arguments are its constructor's, and the loader's are the
+        # DataModule's; nothing is read (the data need not be there).
+        from revlight.data.module import LOADER_KEYS, StereoDataModule
+
+        params = OmegaConf.to_container(node, resolve=True)
+        name = params.pop("name")
+        for key in LOADER_KEYS:
+            params.pop(key, None)
+        check_arguments(registry("dataset").get(name), params, f"dataset '{name}'")
+        StereoDataModule(node, flip="stereo")
 
 
 def test_default_config_runs_list(tmp_path):

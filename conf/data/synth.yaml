@@ -1,0 +1,18 @@
+# The embedded synthetic dataset (KITTI 2015 layout), generated on first use.
+name: synth  # registered dataset
+root: ${oc.env:REVLIGHT_DATA,data}/synth  # dataset folder (REVLIGHT_DATA sets the parent)
+split: training  # the split a task reads
+val_split: null  # split validated on while training (null: none)
+limit: null  # read only the first N frames (null: all)
+n_train: 400  # training frames (the unlabelled set; ground truth only measures proxies)
+n_test: 40  # testing frames
+seed: 0  # seed of the scenes
+height: 128  # frame height
+width: 384  # frame width
+generate: true  # generate under root when missing
+loader:
+  batch_size: 2      # training batch
+  num_workers: 2     # loader processes
+  crop: [128, 384]   # random training crop [height, width]
+  flip_p: 0.5        # probability of the flip rule of the model trained on it
+  colour_p: 0.5      # probability of colour augmentation

@@ -1,0 +1,124 @@
+"""Training-time augmentation of samples in the batch contract: crops, colour, flips.
+
+The two flip rules of the paper:
+
+- ``mono`` (training the completion network): the pair is mirrored horizontally *without*
+  swapping the views, so occlusions appear on both sides of objects; every map is mirrored.
+- ``stereo`` (training a stereo network): a mirrored pair is only a valid pair when the views
+  are swapped: new left = mirror(right), new right = mirror(left). Left-view labels become
+  the mirrored right-view ones (``proxy`` <- mirror(``proxy_right``)), so a sample is flipped
+  only when each of its left-view labels has a right-view counterpart; ground truth, object
+  maps and LiDAR (left view only) are emptied in flipped samples.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import torch
+from torch import Tensor
+
+from revlight.data.batch import DISPARITY_KEYS, IMAGE_KEYS, MASK_KEYS
+
+FLIP_RULES = ("none", "mono", "stereo")
+#: Left-view labels and their right-view counterparts for the stereo flip.
+RIGHT_OF = {"proxy": "proxy_right"}
+
+
+@dataclasses.dataclass
+class Augment:
+    """Random crop, colour changes shared by both views, and a flip rule.
+
+    Args:
+        crop: (height, width) of a random crop, or None for the full frame.
+        flip: ``none``, ``mono`` or ``stereo`` (see the module docstring).
+        flip_p: probability of a flip (0.25 for MCN, 0.5 for stereo in the paper's code).
+        colour_p: probability of colour augmentation.
+        gamma: range of the gamma change.
+        brightness: range of the brightness factor.
+        gains: range of the per-channel gains.
+        generator: random generator (default: torch's global one, seeded per worker).
+    """
+
+    crop: tuple[int, int] | None = None
+    flip: str = "none"
+    flip_p: float = 0.5
+    colour_p: float = 0.5
+    gamma: tuple[float, float] = (0.8, 1.2)
+    brightness: tuple[float, float] = (0.5, 2.0)
+    gains: tuple[float, float] = (0.8, 1.2)
+    generator: torch.Generator | None = None
+
+    def __post_init__(self) -> None:
+        if self.flip not in FLIP_RULES:
+            raise ValueError(f"unknown flip rule '{self.flip}'; known: {', '.join(FLIP_RULES)}")
+        if self.crop is not None:
+            self.crop = (int(self.crop[0]), int(self.crop[1]))
+
+    def _uniform(self, low: float, high: float, size: tuple[int, ...] = ()) -> Tensor:
+        return torch.rand(size, generator=self.generator) * (high - low) + low
+
+    def __call__(self, sample: dict[str, Any]) -> dict[str, Any]:
+        sample = dict(sample)
+        if self.crop is not None:
+            sample = random_crop(sample, self.crop, self.generator)
+        if self.flip != "none" and self._uniform(0, 1).item() < self.flip_p:
+            sample = flip_mono(sample) if self.flip == "mono" else flip_stereo(sample)
+        if self.colour_p > 0 and self._uniform(0, 1).item() < self.colour_p:
+            sample = self.colour(sample)
+        return sample
+
+    def colour(self, sample: dict[str, Any]) -> dict[str, Any]:
+        """The same gamma, brightness and per-channel gains on both views, clipped to [0, 1]."""
+        gamma = self._uniform(*self.gamma)
+        brightness = self._uniform(*self.brightness)
+        gains = self._uniform(*self.gains, size=(3, 1, 1))
+        for key in IMAGE_KEYS:
+            sample[key] = (sample[key].clamp(0, 1) ** gamma * brightness * gains).clamp(0, 1)
+        return sample
+
+
+def random_crop(
+    sample: dict[str, Any], size: tuple[int, int], generator: torch.Generator | None = None
+) -> dict[str, Any]:
+    """The same random crop of every map of a sample.
+
+    Raises:
+        ValueError: the frame is smaller than the crop (naming the sample).
+    """
+    height, width = sample["left"].shape[-2:]
+    ch, cw = size
+    if ch > height or cw > width:
+        raise ValueError(
+            f"sample {sample['meta']['id']!r} is {height}x{width}, smaller than the crop "
+            f"{ch}x{cw}; lower the crop (data.loader.crop)"
+        )
+    y = int(torch.randint(0, height - ch + 1, (), generator=generator))
+    x = int(torch.randint(0, width - cw + 1, (), generator=generator))
+    return {k: v if k == "meta" else v[..., y:y + ch, x:x + cw] for k, v in sample.items()}
+
+
+def flip_mono(sample: dict[str, Any]) -> dict[str, Any]:
+    """Mirror every map horizontally, views not swapped (the MCN rule)."""
+    return {k: v if k == "meta" else v.flip(-1) for k, v in sample.items()}
+
+
+def can_flip_stereo(sample: dict[str, Any]) -> bool:
+    """A sample can be flipped and swapped when its left-view labels have right-view twins."""
+    return all(right in sample for left, right in RIGHT_OF.items() if left in sample)
+
+
+def flip_stereo(sample: dict[str, Any]) -> dict[str, Any]:
+    """Mirror and swap the views (the stereo rule); unchanged if a label cannot follow."""
+    if not can_flip_stereo(sample):
+        return sample
+    out = dict(sample)
+    out["left"], out["right"] = sample["right"].flip(-1), sample["left"].flip(-1)
+    for left, right in RIGHT_OF.items():
+        if left in sample:
+            out[left], out[right] = sample[right].flip(-1), sample[left].flip(-1)
+    for key in (*DISPARITY_KEYS, *MASK_KEYS):
+        if key in sample and key not in RIGHT_OF and key not in RIGHT_OF.values():
+            out[key] = torch.zeros_like(sample[key])  # left-view only: no right-view twin
+    return out

@@ -1,0 +1,1 @@
+"""Dataset readers, one module per dataset layout; all built on StereoDataset (base)."""

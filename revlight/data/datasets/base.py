@@ -1,0 +1,215 @@
+"""StereoDataset: the common reader behind every dataset layout.
+
+A subclass lists its frames (file paths per sample) for a split; loading, size checks,
+calibration, proxies and the batch contract are shared here.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from torch.utils.data import Dataset
+
+from revlight.data import io
+from revlight.data.batch import Sample
+from revlight.data.io import DataError
+
+log = logging.getLogger("revlight")
+
+
+@dataclasses.dataclass
+class Frame:
+    """The files of one sample.
+
+    Attributes:
+        id: the sample id (left image stem for KITTI, scene name for Middlebury and ETH3D).
+        left, right: image files.
+        gt, gt_noc: disparity files (PNG16 or PFM) of all / non-occluded pixels.
+        noc_mask: an 8-bit mask whose 255 marks non-occluded pixels (Middlebury, ETH3D),
+            used with ``gt`` when there is no ``gt_noc`` file.
+        obj: object map (> 0 = foreground).
+        lidar: sparse LiDAR disparity PNG.
+        velodyne: KITTI raw velodyne scan, projected when loaded (needs ``calib`` files).
+        calib: calibration file(s) giving focal length and baseline.
+        focal, baseline: known calibration (px, m), used when there is no calib file.
+    """
+
+    id: str
+    left: Path
+    right: Path
+    gt: Path | None = None
+    gt_noc: Path | None = None
+    noc_mask: Path | None = None
+    obj: Path | None = None
+    lidar: Path | None = None
+    velodyne: Path | None = None
+    calib: Path | tuple[Path, ...] | None = None
+    focal: float = 0.0
+    baseline: float = 0.0
+
+
+def _tensor(array: np.ndarray) -> torch.Tensor:
+    """H x W -> 1 x H x W, H x W x C -> C x H x W."""
+    array = np.ascontiguousarray(array)
+    return torch.from_numpy(array[None] if array.ndim == 2 else array.transpose(2, 0, 1).copy())
+
+
+class StereoDataset(Dataset):
+    """A split of a stereo dataset, as samples in the batch contract (revlight.data.batch).
+
+    Args:
+        root: the dataset's folder.
+        split: which part (dataset-specific: ``training``/``testing`` for KITTI layouts);
+            None reads the layout's ``default_split``.
+        proxies: a folder of proxy disparities ``<id>.png`` (16-bit, x256) of the left view,
+            e.g. the ``proxies/`` output of ``task=proxies``; each sample then has ``proxy``.
+        proxies_right: the same for the right view (``proxy_right``).
+        limit: keep only the first ``limit`` frames (0 or None: all).
+    """
+
+    #: Registered name, for messages and the ``meta.dataset`` field.
+    name = "stereo"
+    #: The split read when none is given.
+    default_split = "training"
+
+    def __init__(
+        self,
+        root: str | Path,
+        split: str | None = None,
+        proxies: str | Path | None = None,
+        proxies_right: str | Path | None = None,
+        limit: int | None = None,
+    ) -> None:
+        self.root = Path(root).expanduser()
+        self.split = self.default_split if split is None else split
+        self.proxies = Path(proxies) if proxies else None
+        self.proxies_right = Path(proxies_right) if proxies_right else None
+        self.prepare()
+        if not self.root.is_dir():
+            raise DataError(self.root, f"{self.name} dataset folder not found (set data.root)")
+        frames = self.list_frames()
+        if limit:
+            frames = frames[:limit]
+        if not frames:
+            raise DataError(self.root, f"no {self.name} frames found for split '{self.split}'")
+        self.frames: list[Frame] = frames
+        # Every sample of a dataset has the same keys (the collate needs it): a frame that
+        # lacks a file some other frame has gets an empty (all-invalid) map for it.
+        self.fields = {
+            key for key in ("gt", "gt_noc", "noc_mask", "obj", "lidar", "velodyne")
+            if any(getattr(f, key) is not None for f in frames)
+        }
+        for folder in (self.proxies, self.proxies_right):
+            if folder is not None and not folder.is_dir():
+                raise DataError(folder, "proxy folder not found (run task=proxies or distill)")
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}(root={str(self.root)!r}, split={self.split!r}, frames={len(self)})"
+
+    # -- what a layout provides ------------------------------------------------------------
+    def prepare(self) -> None:
+        """Called before the frames are listed (the synthetic dataset generates itself here)."""
+
+    def list_frames(self) -> list[Frame]:
+        """The frames of ``self.split`` under ``self.root``, in a fixed order."""
+        raise NotImplementedError
+
+    # -- loading ---------------------------------------------------------------------------
+    def __len__(self) -> int:
+        return len(self.frames)
+
+    @property
+    def ids(self) -> list[str]:
+        return [f.id for f in self.frames]
+
+    def calibration(self, frame: Frame) -> tuple[float, float]:
+        """(focal px, baseline m) of a frame; (0, 0) when unknown."""
+        if frame.calib is None:
+            return frame.focal, frame.baseline
+        return io.read_focal_baseline(frame.calib)
+
+    def read_pair(self, frame: Frame) -> tuple[np.ndarray, np.ndarray]:
+        left, right = io.read_image(frame.left), io.read_image(frame.right)
+        if left.shape != right.shape:
+            raise DataError(
+                frame.right,
+                f"size {right.shape[1]}x{right.shape[0]} differs from the left image "
+                f"{frame.left} ({left.shape[1]}x{left.shape[0]})",
+            )
+        return left, right
+
+    def _map(self, path: Path, size: tuple[int, int], reader: Any = io.read_disparity) -> np.ndarray:
+        values = reader(path)
+        if values.shape[:2] != size:
+            raise DataError(
+                path,
+                f"size {values.shape[1]}x{values.shape[0]} differs from its image "
+                f"({size[1]}x{size[0]})",
+            )
+        return values
+
+    def __getitem__(self, index: int) -> Sample:
+        frame = self.frames[index]
+        left, right = self.read_pair(frame)
+        size = left.shape[:2]
+        focal, baseline = self.calibration(frame)
+        sample: dict[str, Any] = {"left": _tensor(left), "right": _tensor(right)}
+        empty = np.zeros(size, np.float32)
+        fields = self.fields
+        if "gt" in fields:
+            gt = self._map(frame.gt, size) if frame.gt is not None else empty
+            sample["gt"] = _tensor(gt)
+            if frame.gt_noc is not None:
+                sample["gt_noc"] = _tensor(self._map(frame.gt_noc, size))
+            elif frame.noc_mask is not None:
+                mask = self._map(frame.noc_mask, size, _read_mask)
+                sample["gt_noc"] = _tensor(np.where(mask == 255, gt, 0).astype(np.float32))
+            elif fields & {"gt_noc", "noc_mask"}:
+                sample["gt_noc"] = _tensor(empty)
+        if "obj" in fields:
+            obj = self._map(frame.obj, size, _read_mask) if frame.obj is not None else empty
+            sample["obj"] = _tensor(obj > 0)
+        if frame.lidar is not None:
+            sample["lidar"] = _tensor(self._map(frame.lidar, size))
+        elif frame.velodyne is not None:
+            sample["lidar"] = _tensor(self.project_velodyne(frame, size))
+        elif fields & {"lidar", "velodyne"}:
+            sample["lidar"] = _tensor(empty)
+        for key, folder in (("proxy", self.proxies), ("proxy_right", self.proxies_right)):
+            if folder is not None:
+                path = folder / f"{frame.id}.png"
+                if not path.is_file():
+                    raise DataError(path, f"no proxy for frame '{frame.id}' in {folder}")
+                sample[key] = _tensor(self._map(path, size))
+        sample["meta"] = {
+            "id": frame.id, "dataset": self.name, "split": self.split,
+            "focal": float(focal), "baseline": float(baseline),
+            "height": int(size[0]), "width": int(size[1]),
+        }
+        return sample  # type: ignore[return-value]
+
+    def project_velodyne(self, frame: Frame, size: tuple[int, int]) -> np.ndarray:
+        """Sparse LiDAR disparity from a velodyne scan (KITTI raw overrides this)."""
+        raise DataError(frame.velodyne, f"{self.name} cannot project velodyne scans")
+
+
+def _read_mask(path: Path) -> np.ndarray:
+    """An 8-bit mask or object map as H x W uint8."""
+    image = io._imread(path, "an 8-bit mask")
+    if image.ndim == 3:
+        image = image[:, :, 0]
+    if image.dtype != np.uint8:
+        raise DataError(path, f"a mask must be 8-bit, found {image.dtype}")
+    return image
+
+
+def sorted_stems(folder: Path, suffixes: tuple[str, ...] = (".png", ".jpg", ".jpeg")) -> list[Path]:
+    """The image files of a folder, sorted by name."""
+    if not folder.is_dir():
+        return []
+    return sorted(p for p in folder.iterdir() if p.suffix.lower() in suffixes and p.is_file())

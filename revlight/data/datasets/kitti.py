@@ -1,0 +1,101 @@
+"""KITTI stereo 2015 and 2012 layouts, and the embedded synthetic dataset (KITTI 2015 layout)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from revlight.data.datasets.base import Frame, StereoDataset, sorted_stems
+
+
+def _optional(path: Path) -> Path | None:
+    return path if path.is_file() else None
+
+
+class KITTI2015(StereoDataset):
+    """KITTI stereo 2015: ``<root>/<split>/image_2/000000_10.png``, ``image_3``,
+    ``disp_occ_0``, ``disp_noc_0``, ``obj_map`` (ground truth of the training split), and
+    ``calib_cam_to_cam/000000.txt`` when the calibration archive is unpacked there.
+
+    Only the ``_10`` frames have ground truth; they are the samples. ``split`` is
+    ``training`` or ``testing``.
+    """
+
+    name = "kitti2015"
+    left_dir, right_dir = "image_2", "image_3"
+    gt_dir, noc_dir, obj_dir = "disp_occ_0", "disp_noc_0", "obj_map"
+
+    def calib_file(self, base: Path, stem: str) -> Path | None:
+        return _optional(base / "calib_cam_to_cam" / f"{stem.split('_')[0]}.txt")
+
+    def list_frames(self) -> list[Frame]:
+        base = self.root / self.split
+        frames = []
+        for left in sorted_stems(base / self.left_dir):
+            if not left.stem.endswith("_10"):
+                continue
+            name = left.name
+            frames.append(Frame(
+                id=left.stem,
+                left=left,
+                right=base / self.right_dir / name,  # a missing right image fails on load
+                gt=_optional(base / self.gt_dir / name),
+                gt_noc=_optional(base / self.noc_dir / name),
+                obj=_optional(base / self.obj_dir / name) if self.obj_dir else None,
+                lidar=_optional(base / "lidar_0" / name),
+                calib=self.calib_file(base, left.stem),
+            ))
+        return frames
+
+
+class KITTI2012(KITTI2015):
+    """KITTI stereo 2012: ``<root>/<split>/colored_0/000000_10.png``, ``colored_1``,
+    ``disp_occ``, ``disp_noc`` and ``calib/000000.txt`` (P2, P3)."""
+
+    name = "kitti2012"
+    left_dir, right_dir = "colored_0", "colored_1"
+    gt_dir, noc_dir, obj_dir = "disp_occ", "disp_noc", None
+
+    def calib_file(self, base: Path, stem: str) -> Path | None:
+        return _optional(base / "calib" / f"{stem.split('_')[0]}.txt")
+
+
+class Synth(KITTI2015):
+    """The embedded synthetic dataset (KITTI 2015 layout plus ``lidar_0`` and ``calib``),
+    generated under ``root`` the first time it is needed.
+
+    Args:
+        root, split, proxies, proxies_right, limit: as for every dataset.
+        n_train, n_test: frames of the training and testing splits.
+        seed: seed of the scenes.
+        height, width: frame size.
+        generate: generate the dataset when ``root`` lacks it (or holds other parameters).
+    """
+
+    name = "synth"
+
+    def __init__(
+        self,
+        root: str | Path = "data/synth",
+        split: str | None = None,
+        proxies: str | Path | None = None,
+        proxies_right: str | Path | None = None,
+        limit: int | None = None,
+        n_train: int = 400,
+        n_test: int = 40,
+        seed: int = 0,
+        height: int = 128,
+        width: int = 384,
+        generate: bool = True,
+    ) -> None:
+        self.params = dict(n_train=n_train, n_test=n_test, seed=seed, height=height, width=width)
+        self.generate = generate
+        super().__init__(root, split, proxies, proxies_right, limit)
+
+    def prepare(self) -> None:
+        if self.generate:
+            from revlight.data.synth import ensure_synth
+
+            ensure_synth(self.root, **self.params)
+
+    def calib_file(self, base: Path, stem: str) -> Path | None:
+        return _optional(base / "calib" / f"{stem}.txt")

@@ -1,0 +1,59 @@
+"""Middlebury v3 (MiddEval3) and ETH3D two-view: one folder per scene, PFM ground truth."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from revlight.data.datasets.base import Frame, StereoDataset
+
+
+def _optional(path: Path) -> Path | None:
+    return path if path.is_file() else None
+
+
+class Middlebury(StereoDataset):
+    """Middlebury v3: ``<root>/<split>/<Scene>/im0.png``, ``im1.png``, ``disp0GT.pfm``,
+    ``mask0nocc.png`` (255 = non-occluded) and ``calib.txt``; ``root`` is the MiddEval3
+    folder and ``split`` one of ``trainingQ``, ``trainingH``, ``trainingF`` (or ``test*``).
+    The sample id is the scene's name.
+    """
+
+    name = "middlebury"
+
+    default_split = "trainingQ"
+
+    def gt_folder(self, scene: Path) -> Path:
+        return scene
+
+    def list_frames(self) -> list[Frame]:
+        base = self.root / self.split
+        if not base.is_dir():
+            return []
+        frames = []
+        for scene in sorted(p for p in base.iterdir() if (p / "im0.png").is_file()):
+            gt = self.gt_folder(scene)
+            frames.append(Frame(
+                id=scene.name,
+                left=scene / "im0.png",
+                right=scene / "im1.png",
+                gt=_optional(gt / "disp0GT.pfm"),
+                noc_mask=_optional(gt / "mask0nocc.png"),
+                calib=_optional(scene / "calib.txt"),
+            ))
+        return frames
+
+
+class ETH3D(Middlebury):
+    """ETH3D two-view: ``<root>/two_view_training/<scene>/im0.png``, ``im1.png``,
+    ``calib.txt``, ground truth ``disp0GT.pfm`` and ``mask0nocc.png`` either in the scene
+    folder or in ``<root>/two_view_training_gt/<scene>/`` (as the archives unpack). Grey
+    images are read as three equal channels.
+    """
+
+    name = "eth3d"
+
+    default_split = "two_view_training"
+
+    def gt_folder(self, scene: Path) -> Path:
+        separate = self.root / f"{self.split}_gt" / scene.name
+        return separate if separate.is_dir() else scene

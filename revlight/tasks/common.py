@@ -1,0 +1,35 @@
+"""What several tasks share: output folders, result files, progress."""
+
+from __future__ import annotations
+
+import json
+import sys
+from collections.abc import Iterable, Iterator
+from pathlib import Path
+from typing import Any, TypeVar
+
+from revlight.data.io import atomic_write_text
+
+T = TypeVar("T")
+
+
+def output_dir(cfg: Any) -> Path:
+    """The task's output folder (``output_dir``), created."""
+    path = Path(cfg.output_dir)
+    path.mkdir(parents=True, exist_ok=True)
+    return path
+
+
+def write_metrics(out: Path, results: dict[str, dict[str, float]], table: str) -> None:
+    """``metrics.json`` and ``metrics.md`` of a result, atomically."""
+    atomic_write_text(out / "metrics.json", json.dumps(results, indent=2, sort_keys=True) + "\n")
+    atomic_write_text(out / "metrics.md", table + "\n")
+
+
+def progress(items: Iterable[T], total: int, desc: str) -> Iterator[T]:
+    """A progress bar with rate and ETA on stderr (tqdm), silent when stderr is no terminal
+    and the run is short."""
+    from tqdm import tqdm
+
+    yield from tqdm(items, total=total, desc=desc, unit="frame", file=sys.stderr,
+                    dynamic_ncols=True, mininterval=1.0)
