@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import os
-import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -11,9 +10,12 @@ from pathlib import Path
 import pytest
 
 
+SCRIPT = Path(sys.executable).parent / "revlight"  # the console script of this environment
+
+
 def revlight_cli(*args: str, tmp_path: Path, env: dict[str, str] | None = None,
                  script: bool = False) -> subprocess.CompletedProcess:
-    command = [shutil.which("revlight")] if script else [sys.executable, "-m", "revlight"]
+    command = [str(SCRIPT)] if script else [sys.executable, "-m", "revlight"]
     return subprocess.run(
         [*command, f"hydra.run.dir={tmp_path / 'run'}", *args],
         capture_output=True, text=True, cwd=tmp_path, timeout=120,
@@ -34,8 +36,8 @@ def test_task_list_prints_every_component(tmp_path):
 
 
 def test_console_script_and_no_plugins_switch(tmp_path):
-    if shutil.which("revlight") is None:
-        pytest.fail("the revlight console script is not on PATH: is revlight installed?")
+    if not SCRIPT.is_file():
+        pytest.fail(f"no console script {SCRIPT}: is revlight installed?")
     result = revlight_cli("task=list", tmp_path=tmp_path, script=True,
                           env={"REVLIGHT_NO_PLUGINS": "1"})
     assert result.returncode == 0, result.stderr
