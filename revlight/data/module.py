@@ -82,7 +82,7 @@ class StereoDataModule(L.LightningDataModule):
             labels = {"proxies": self.proxies, "proxies_right": self.proxies_right}
             base = dataset_from_config(self.data_cfg, **{k: v for k, v in labels.items() if v})
             self.train_set = Augmented(base, self.augment)
-            if self.val_split:
+            if self.val_split is not None:
                 self.val_set = dataset_from_config(self.data_cfg, split=self.val_split)
         if stage in (None, "test", "predict", "validate") and self.test_set is None:
             self.test_set = dataset_from_config(self.data_cfg)

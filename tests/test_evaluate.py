@@ -1,0 +1,114 @@
+"""task=evaluate on a dataset with exact ground truth: perfect and corrupted predictions."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+import revlight
+from revlight.app import run
+from revlight.data import io
+from revlight.data.io import DataError
+from revlight.viz import colorize_disparity, error_image
+
+H, W = 10, 16
+
+
+def dataset_with_predictions(root, corrupt=None):
+    """Two frames: gt = 10 + x / 4 (exact in PNG16), noc = gt except the 2 left columns."""
+    x = np.arange(W, dtype=np.float32)
+    gt = np.broadcast_to(10 + x / 4, (H, W)).copy()
+    noc = gt.copy()
+    noc[:, :2] = 0
+    rng = np.random.default_rng(0)
+    for i in range(2):
+        io.write_image(root / "left" / f"f{i}.png", rng.random((H, W, 3)))
+        io.write_image(root / "right" / f"f{i}.png", rng.random((H, W, 3)))
+        io.write_disparity(root / "gt" / f"f{i}.png", gt)
+        io.write_disparity(root / "noc" / f"f{i}.png", noc)
+        pred = gt.copy() if corrupt is None else corrupt(i, gt.copy())
+        io.write_disparity(root / "pred" / f"f{i}.png", pred)
+    return gt
+
+
+def run_evaluate(tmp_path, extra=()):
+    cfg = revlight.compose([
+        "task=evaluate", "data=folder", f"data.root={tmp_path}", "data.gt=gt",
+        "data.gt_noc=noc", "data.focal=100.0", "data.baseline=0.5",
+        f"predictions={tmp_path / 'pred'}", f"output_dir={tmp_path / 'out'}", *extra])
+    return run(cfg)
+
+
+def test_ground_truth_as_prediction_scores_perfectly(tmp_path, capsys):
+    dataset_with_predictions(tmp_path)
+    results = run_evaluate(tmp_path)
+    for region in ("all", "noc"):
+        assert results[region]["epe"] == 0 and results[region]["d1"] == 0
+        assert results[region]["bad1"] == 0 and results[region]["overlap"] == 100
+        assert results[region]["abs_rel"] == pytest.approx(0, abs=1e-6)
+    assert results["all"]["density"] == 100
+    written = json.loads((tmp_path / "out" / "metrics.json").read_text())
+    assert written["all"]["d1"] == 0 and set(written) == {"all", "noc"}
+    table = (tmp_path / "out" / "metrics.md").read_text()
+    assert table.startswith("|") and "noc" in table
+    assert "noc" in capsys.readouterr().out
+
+
+def test_known_corruption_gives_hand_computed_numbers(tmp_path):
+    # Frame 0: +4 px on the first 4 rows (4 * 16 = 64 of 160 pixels); frame 1: the right
+    # half (x >= 8) invalid, the rest exact.
+    def corrupt(i, pred):
+        if i == 0:
+            pred[:4] += 4.0
+        else:
+            pred[:, 8:] = 0
+        return pred
+
+    dataset_with_predictions(tmp_path, corrupt)
+    results = run_evaluate(tmp_path)
+    allr, noc = results["all"], results["noc"]
+    # All: frame 0 has 64 of 160 pixels off by 4 px (> 3 px and > 5% of at most 13.75 px).
+    assert allr["d1"] == pytest.approx((40.0 + 0.0) / 2)
+    assert allr["epe"] == pytest.approx((4 * 64 / 160 + 0.0) / 2)
+    assert allr["bad3"] == pytest.approx(20.0) and allr["bad1"] == pytest.approx(20.0)
+    assert allr["density"] == pytest.approx((100 + 50) / 2)
+    assert allr["overlap"] == pytest.approx((100 + 50) / 2)
+    # Noc: 14 columns; frame 0 has 4 * 14 = 56 of 140 pixels off; frame 1 keeps 6 of 14.
+    assert noc["d1"] == pytest.approx((100 * 56 / 140 + 0) / 2)
+    assert noc["overlap"] == pytest.approx((100 + 100 * 6 / 14) / 2)
+    assert allr["valid"] == 160 + 80 and allr["correct"] == 160 + 80 - 64
+
+
+def test_pooled_metrics_and_viz(tmp_path):
+    dataset_with_predictions(tmp_path, lambda i, p: p + 4.0 * (i == 0))
+    results = run_evaluate(tmp_path, ["task.per_image=false", "task.save_viz=true"])
+    assert results["all"]["d1"] == pytest.approx(50.0)
+    for name in ("f0_disp.png", "f0_error.png", "f1_disp.png"):
+        picture = io.read_image(tmp_path / "out" / "viz" / name)
+        assert picture.shape == (H, W, 3)
+
+
+def test_missing_or_misshapen_prediction_is_named(tmp_path):
+    dataset_with_predictions(tmp_path)
+    (tmp_path / "pred" / "f1.png").unlink()
+    with pytest.raises(DataError, match=r"pred/f1.png: no prediction for frame 'f1'"):
+        run_evaluate(tmp_path)
+    io.write_disparity(tmp_path / "pred" / "f1.png", np.ones((H, W + 1), np.float32))
+    with pytest.raises(DataError, match=r"f1.png: size 17x10 differs from the frame's 16x10"):
+        run_evaluate(tmp_path)
+
+
+def test_kitti_colour_map_and_error_image():
+    d = np.array([[0.0, 1.0, 50.0, 100.0]])
+    rgb = colorize_disparity(d, max_disp=100.0)
+    assert rgb[0, 0].tolist() == [0, 0, 0]  # invalid: black
+    assert rgb[0, 3].tolist() == [255, 255, 255]  # top of the scale: white
+    assert rgb[0, 1, 2] > rgb[0, 1, 0]  # near zero: dark blue
+    gt = np.array([[10.0, 10.0, 10.0, 0.0]])
+    err = error_image(np.array([[10.0, 30.0, 70.0, 5.0]]), gt)
+    assert err[0, 0].tolist() == [49, 54, 149]  # no error: the devkit's darkest blue
+    assert err[0, 1].tolist() == [244, 109, 67]  # 20 px: min(20 / 3, 2 / 0.05) in [4, 8)
+    assert err[0, 2].tolist() == [165, 0, 38]  # 60 px: 20 >= 16, the darkest red
+    assert err[0, 3].tolist() == [0, 0, 0]  # no ground truth
