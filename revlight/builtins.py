@@ -11,6 +11,7 @@ BUILTINS: dict[str, dict[str, str]] = {
         "folder": "revlight.data.datasets.folder:Folder",
         "kitti2012": "revlight.data.datasets.kitti:KITTI2012",
         "kitti2015": "revlight.data.datasets.kitti:KITTI2015",
+        "kitti_raw": "revlight.data.datasets.kitti_raw:KITTIRaw",
         "middlebury": "revlight.data.datasets.middlebury:Middlebury",
         "synth": "revlight.data.datasets.kitti:Synth",
     },

@@ -519,3 +519,13 @@ def test_failed_rename_cleans_up_and_keeps_the_target(tmp_path, monkeypatch):
         io.write_pfm(target, np.zeros((4, 4)))
     assert target.read_bytes() == before
     assert _leftovers(tmp_path) == []
+
+
+def test_atomic_writes_get_the_usual_file_mode(tmp_path):
+    import os
+    import stat
+
+    mask = os.umask(0o022)
+    os.umask(mask)
+    path = io.atomic_write_text(tmp_path / "a.txt", "x")
+    assert stat.S_IMODE(os.stat(path).st_mode) == 0o666 & ~mask
