@@ -522,7 +522,6 @@ def test_failed_rename_cleans_up_and_keeps_the_target(tmp_path, monkeypatch):
 
 
 def test_atomic_writes_get_the_usual_file_mode(tmp_path):
-    import os
     import stat
 
     mask = os.umask(0o022)
