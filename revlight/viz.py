@@ -53,14 +53,15 @@ def error_image(
     """The KITTI error image: colour by min(err / 3 px, (err / gt) / 5%).
 
     Blue is small, red large; 1 on the scale is the D1 threshold. Pixels with no ground
-    truth are black; occluded pixels (ground truth in ``gt`` but not in ``gt_noc``) darker.
+    truth, or no prediction (not scored by the metrics either), are black; occluded pixels
+    (ground truth in ``gt`` but not in ``gt_noc``) darker.
 
     Returns:
         H x W x 3 uint8 RGB.
     """
     gt = np.asarray(gt, dtype=np.float64)
     prediction = np.asarray(prediction, dtype=np.float64)
-    valid = np.isfinite(gt) & (gt > 0)
+    valid = np.isfinite(gt) & (gt > 0) & np.isfinite(prediction) & (prediction > 0)
     error = np.abs(gt - prediction)
     scaled = np.minimum(error / tau[0], error / np.where(valid, gt, 1) / tau[1])
     rgb = np.zeros((*gt.shape, 3), dtype=np.float64)

@@ -106,9 +106,10 @@ def test_kitti_colour_map_and_error_image():
     assert rgb[0, 0].tolist() == [0, 0, 0]  # invalid: black
     assert rgb[0, 3].tolist() == [255, 255, 255]  # top of the scale: white
     assert rgb[0, 1, 2] > rgb[0, 1, 0]  # near zero: dark blue
-    gt = np.array([[10.0, 10.0, 10.0, 0.0]])
-    err = error_image(np.array([[10.0, 30.0, 70.0, 5.0]]), gt)
+    gt = np.array([[10.0, 10.0, 10.0, 0.0, 10.0]])
+    err = error_image(np.array([[10.0, 30.0, 70.0, 5.0, 0.0]]), gt)
     assert err[0, 0].tolist() == [49, 54, 149]  # no error: the devkit's darkest blue
     assert err[0, 1].tolist() == [244, 109, 67]  # 20 px: min(20 / 3, 2 / 0.05) in [4, 8)
     assert err[0, 2].tolist() == [165, 0, 38]  # 60 px: 20 >= 16, the darkest red
     assert err[0, 3].tolist() == [0, 0, 0]  # no ground truth
+    assert err[0, 4].tolist() == [0, 0, 0]  # no prediction
