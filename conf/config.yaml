@@ -3,12 +3,12 @@
 defaults:
   - task: list        # what to run: task=list shows every registered component
   - data: synth       # dataset: the embedded synthetic one unless data=kitti2015, ...
-  - matcher: null     # traditional stereo matcher: matcher=opencv_sgbm, ...
-  - filter: none      # confidence filter of the matcher's disparities
+  - matcher: bm       # traditional stereo matcher: bm (census block matching), sgm, opencv_sgbm, ...
+  - filter: wild      # confidence filter of the matcher's disparities: wild (BM/W), lrc (SGM/L), none
   - completion: null  # monocular completion network
   - consensus: null   # consensus distillation settings
   - backbone: null    # deep stereo network
-  - proxy: null       # proxy source that supervises the stereo network
+  - proxy: traditional  # proxy source: traditional (matcher + filter), lidar, gt, ...
   - loss: null        # training loss
   - trainer: default  # Lightning Trainer arguments
   - logger: csv       # training logger

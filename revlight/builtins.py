@@ -16,12 +16,24 @@ BUILTINS: dict[str, dict[str, str]] = {
         "synth": "revlight.data.datasets.kitti:Synth",
     },
     "filter": {
+        "lrc": "revlight.filters.lrc:LeftRightCheck",
         "none": "revlight.filters.basic:KeepValid",
+        "wild": "revlight.filters.wild:WILD",
+    },
+    "matcher": {
+        "bm": "revlight.matching.bm:BlockMatcher",
+        "sgm": "revlight.matching.sgm:SGM",
+    },
+    "proxy": {
+        "gt": "revlight.proxies.gt:GroundTruthProxy",
+        "lidar": "revlight.proxies.lidar:LidarProxy",
+        "traditional": "revlight.proxies.traditional:TraditionalProxy",
     },
     "task": {
         "check_data": "revlight.tasks.check_data:check_data",
         "evaluate": "revlight.tasks.evaluate:evaluate",
         "list": "revlight.tasks.list:list_components",
+        "proxies": "revlight.tasks.proxies:proxies",
         "synth": "revlight.tasks.synth:synth",
     },
 }

@@ -76,7 +76,7 @@ def test_option_composes_and_names_a_component(group, option, tmp_path):
 
 def test_default_config_runs_list(tmp_path):
     cfg = revlight.compose([f"output_dir={tmp_path}"])
-    assert cfg.task.name == "list" and cfg.filter.name == "none"
+    assert cfg.task.name == "list" and cfg.filter.name == "wild" and cfg.matcher.name == "bm"
     assert cfg.seed == 0 and cfg.output_dir == str(tmp_path)
 
 

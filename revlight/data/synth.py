@@ -62,7 +62,7 @@ from revlight.data.io import (
 )
 
 #: Bump when the renderer changes what it draws: a manifest of another version is stale.
-SYNTH_VERSION = 1
+SYNTH_VERSION = 2
 #: KITTI's focal length (721.5377 px) per image width (1242 px): the default focal scales with it.
 KITTI_FOCAL_PER_WIDTH = 721.5377 / 1242.0
 #: Default stereo baseline (KITTI, metres).
@@ -206,7 +206,7 @@ def _texture_spec(rng: np.random.Generator, kind: str, scale: float = 1.0) -> di
     spec = {
         "kind": kind,
         "table": int(rng.integers(_N_TABLES)),
-        "offsets": rng.uniform(0.0, _NOISE_TABLE, (6, 2)).astype(np.float32),
+        "offsets": rng.uniform(0.0, _NOISE_TABLE, (8, 2)).astype(np.float32),
         "angle": float(rng.uniform(0.0, math.pi)) if kind in ("noise", "uniform") else 0.0,
         "shift": float(rng.uniform(-50.0, 50.0)),
         "octaves": 4,
@@ -217,8 +217,8 @@ def _texture_spec(rng: np.random.Generator, kind: str, scale: float = 1.0) -> di
     base = _random_colour(rng)
     if kind == "noise":
         spec.update(c0=_random_colour(rng, 0.05, 0.5), c1=_random_colour(rng, 0.5, 0.95),
-                    freq=float(rng.uniform(0.8, 4.0) / scale), octaves=int(rng.integers(3, 6)),
-                    gain=float(rng.uniform(0.5, 0.75)), contrast=float(rng.uniform(0.8, 1.6)))
+                    freq=float(rng.uniform(0.8, 4.0) / scale), octaves=int(rng.integers(5, 8)),
+                    gain=float(rng.uniform(0.65, 0.85)), contrast=float(rng.uniform(0.8, 1.6)))
     elif kind == "uniform":
         amp = float(rng.uniform(0.01, 0.04))
         spec.update(c0=np.clip(base - amp, 0, 1), c1=np.clip(base + amp, 0, 1), freq=float(rng.uniform(0.5, 2.0)),
@@ -702,28 +702,28 @@ def _make_object(rng: np.random.Generator, kind: str, x: float, z: float, label:
         if kind == "car":
             w, length, h = rng.uniform(1.6, 1.9), rng.uniform(3.6, 4.6), rng.uniform(1.4, 1.6)
             yaw = math.radians(rng.normal(0, 8) if rng.random() < 0.7 else rng.uniform(-90, 90))
-            tex = _object_texture(rng, (0.25, 0.55, 0.1, 0.05, 0.05))
+            tex = _object_texture(rng, (0.525, 0.275, 0.1, 0.05, 0.05))
             band = (h * 0.62, h * 0.9, np.array(rng.uniform(0.05, 0.2, 3), np.float32))
         elif kind == "van":
             w, length, h = rng.uniform(1.9, 2.5), rng.uniform(4.8, 7.5), rng.uniform(2.1, 3.2)
             yaw = math.radians(rng.normal(0, 8))
-            tex = _object_texture(rng, (0.3, 0.4, 0.1, 0.05, 0.15))
+            tex = _object_texture(rng, (0.5, 0.2, 0.1, 0.05, 0.15))
             band = (h * 0.6, h * 0.8, np.array(rng.uniform(0.05, 0.2, 3), np.float32)) if rng.random() < 0.5 else None
         elif kind == "person":
             w, length, h = rng.uniform(0.45, 0.65), rng.uniform(0.3, 0.45), rng.uniform(1.5, 1.9)
             yaw = rng.uniform(-math.pi, math.pi)
-            tex = _object_texture(rng, (0.4, 0.3, 0.2, 0.1, 0.0), 0.5)
+            tex = _object_texture(rng, (0.55, 0.15, 0.2, 0.1, 0), 0.5)
             band = None
         else:
             w, length, h = rng.uniform(1.0, 3.5), rng.uniform(1.0, 3.5), rng.uniform(1.0, 3.0)
             yaw = math.radians(rng.uniform(-60, 60))
-            tex = _object_texture(rng, (0.35, 0.3, 0.15, 0.1, 0.1))
+            tex = _object_texture(rng, (0.5, 0.15, 0.15, 0.1, 0.1))
             band = None
         box = _Box(x, z, yaw, 0.5 * w, 0.5 * length, h, label, tex, band)
         return [box], 0.5 * math.hypot(w, length)
     if kind == "pole":
         r, h = rng.uniform(0.04, 0.15), rng.uniform(2.8, 6.0)
-        tex = _object_texture(rng, (0.3, 0.4, 0.3, 0.0, 0.0), 0.5)
+        tex = _object_texture(rng, (0.5, 0.2, 0.3, 0, 0), 0.5)
         if tex["kind"] == "stripes":
             tex["angle"] = math.pi / 2  # bands around the pole
             tex["period"] = float(rng.uniform(0.2, 0.5))
@@ -732,16 +732,16 @@ def _make_object(rng: np.random.Generator, kind: str, x: float, z: float, label:
             sw = rng.uniform(0.5, 0.9)
             top = h - rng.uniform(0.0, 0.3)
             prims.append(_Plane(x, z - r - 0.03, math.radians(rng.uniform(-20, 20)), sw, top - sw, top, label,
-                                _object_texture(rng, (0.3, 0.4, 0.2, 0.1, 0.0), 0.5)))
+                                _object_texture(rng, (0.5, 0.2, 0.2, 0.1, 0), 0.5)))
         return prims, max(r, 0.5)
     if kind == "panel":  # fences, billboards, walls facing the camera
         w, h = rng.uniform(0.8, 4.5), rng.uniform(0.8, 2.8)
-        tex = _object_texture(rng, (0.35, 0.3, 0.15, 0.1, 0.1))
+        tex = _object_texture(rng, (0.5, 0.15, 0.15, 0.1, 0.1))
         return [_Plane(x, z, math.radians(rng.uniform(-5, 5)), w, 0.0, h, label, tex)], 0.5 * w
     # slanted wall / fence, turned away from the fronto-parallel pose
     w, h = rng.uniform(2.0, 10.0), rng.uniform(1.0, 3.5)
     yaw = math.radians(rng.uniform(25, 80)) * (1 if rng.random() < 0.5 else -1)
-    tex = _object_texture(rng, (0.4, 0.25, 0.15, 0.1, 0.1))
+    tex = _object_texture(rng, (0.525, 0.125, 0.15, 0.1, 0.1))
     return [_Plane(x, z, yaw, w, 0.0, h, label, tex)], 0.5 * w
 
 
@@ -842,7 +842,7 @@ def render_frame(seed: int, height: int = 128, width: int = 384, focal: float | 
         focal: focal length in pixels; default ``width * 721.5377 / 1242`` (KITTI, scaled).
         baseline: stereo baseline in metres.
         photometric: apply the per-view gain (U(0.9, 1.1)), bias (U(-0.03, 0.03)) and Gaussian
-            noise (sigma U(0.005, 0.015)); False gives the clean renderings of the same scene.
+            noise (sigma U(0.001, 0.004)); False gives the clean renderings of the same scene.
         supersample: pixels at object outlines and face edges are rendered from
             supersample x supersample subsamples, area-averaged (anti-aliasing).
 
@@ -900,7 +900,7 @@ def render_frame(seed: int, height: int = 128, width: int = 384, focal: float | 
 
     if photometric:
         rng = np.random.default_rng(photo_seq)
-        sigma = rng.uniform(0.005, 0.015)
+        sigma = rng.uniform(0.001, 0.004)
         views = []
         for image in (left, right):
             gain, bias = rng.uniform(0.9, 1.1), rng.uniform(-0.03, 0.03)

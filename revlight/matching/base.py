@@ -131,6 +131,40 @@ def winner_take_all(cost: Tensor, chunk_elements: int = CHUNK_ELEMENTS) -> Match
     return Matching(disparity=left, disparity_right=right, cost=cost)
 
 
+def fast_winner_take_all(cost: Tensor) -> Matching:
+    """:func:`winner_take_all` of a volume whose impossible candidates (x < d) are +inf.
+
+    The result is the shared function's, bit for bit, but needs no gather: the right
+    view's costs ``cost[:, d, y, x + d]`` are one strided view of the volume. Where
+    ``x + d >= W`` that view runs into row y + 1 at column ``x + d - W < d``, an impossible
+    candidate that is +inf, just what the shared function puts there. The last row, whose
+    overrun would leave the plane, goes through the shared function, and so do volumes
+    whose rows are not laid out one after another.
+
+    Args:
+        cost: B x (D+1) x H x W, +inf where x - d < 0, finite (no NaN) where x - d >= 0,
+            as BM's and SGM's volumes are.
+
+    Returns:
+        Matching(disparity, disparity_right, cost).
+    """
+    batch, ncand, height, width = cost.shape
+    s_b, s_d, s_y, s_x = cost.stride()
+    if height < 2 or s_y != width * s_x or s_x < 1:
+        return winner_take_all(cost)
+    left = _argmin_or_zero(cost)
+    right = torch.empty_like(left)
+    # Candidates d >= W are impossible everywhere; without them x + d < 2W, so the overrun
+    # is at most one row.
+    above = cost.as_strided(
+        (batch, min(ncand, width), height - 1, width), (s_b, s_d + s_x, s_y, s_x),
+        cost.storage_offset(),
+    )
+    right[:, :, :-1] = _argmin_or_zero(above)
+    right[:, :, -1:] = winner_take_all(cost[:, :, -1:]).disparity_right
+    return Matching(disparity=left, disparity_right=right, cost=cost)
+
+
 def _argmin_or_zero(cost: Tensor) -> Tensor:
     best, arg = cost.min(dim=1, keepdim=True)
     return torch.where(torch.isfinite(best), arg.to(torch.float32), 0.0)

@@ -1,0 +1,6 @@
+# Proxies of the proxy source (default: matcher + filter) over data.split.
+name: proxies     # registered task
+overwrite: false  # recompute frames whose proxy file exists (false: resume)
+right: false      # also write right-view proxies (proxies_right/), for flip-and-swap training
+device: auto      # auto (CUDA when available), cpu, cuda, cuda:1, ...
+num_workers: 0    # loader processes reading the frames

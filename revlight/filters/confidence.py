@@ -1,0 +1,415 @@
+"""The confidence measures of WILD (Tosi et al., "Learning confidence measures in the wild",
+BMVC 2017), one public function each.
+
+Every measure returns a float map B x 1 x H x W where higher means more confident; the binary
+ones (LRC, UC, MED) return 0/1. Inputs follow the matcher contract: cost volumes
+B x (D+1) x H x W with lower = better and +inf for impossible candidates, candidate d
+comparing left x with right x - d; disparities B x 1 x H x W, 0 = invalid. A NaN cost reads
+as +inf where c1 is read, and a cost curve holding NaN gets peak ratio 0.
+
+Conventions shared by the measures:
+
+- c1 is the cost of the pixel's own disparity, read at candidate round(d1) (clamped to
+  0..D); with a winner-take-all disparity that is the minimum of the cost curve.
+- Window measures (MED, DA, DS, APKR) use square windows of odd side, centred on the pixel,
+  with valid-only borders: only in-image pixels count, and shares are taken over the number
+  of in-image pixels of the window. Invalid disparities (0) count as the value 0: the
+  measures describe the disparity map as it is, and WILD drops d1 = 0 at the end anyway.
+- Nothing here loops over pixels or disparities: window statistics loop over the window's
+  offsets (whole-image operations), the cost volume is read in row chunks of bounded size.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator
+
+import torch
+import torch.nn.functional as F
+from torch import Tensor
+
+from revlight.filters.lrc import left_right_check
+from revlight.matching.base import CHUNK_ELEMENTS
+
+#: The constants of the peak ratio (c2m + eps) / (c1 + eps) and of DSM's numerator/denominator.
+PKR_EPS = 0.01
+DSM_EPS = 0.001
+
+#: Bits used per int64 word by the distinct-value counting of DS (62 keeps words positive).
+_BITS = 62
+
+#: Elements of one chunk of the cost volume that second_minimum scans at a time (about 24 MiB
+#: of temporaries; larger chunks are no faster).
+SCAN_CHUNK = CHUNK_ELEMENTS // 4
+
+#: What second_minimum adds to the costs that are not local minima.
+_NOT_A_MINIMUM = 3e38
+
+
+# -- input checks and shared pieces -----------------------------------------------------------
+def _check_disparity(disp: Tensor, name: str = "disparity") -> None:
+    if not isinstance(disp, Tensor) or disp.dim() != 4 or disp.shape[1] != 1:
+        shape = tuple(disp.shape) if isinstance(disp, Tensor) else type(disp).__name__
+        raise ValueError(f"{name} must be B x 1 x H x W, got {shape}")
+
+
+def _check_cost(cost: Tensor, disp: Tensor) -> None:
+    _check_disparity(disp)
+    if not isinstance(cost, Tensor) or cost.dim() != 4:
+        shape = tuple(cost.shape) if isinstance(cost, Tensor) else type(cost).__name__
+        raise ValueError(f"a cost volume is B x (D+1) x H x W, got {shape}")
+    if cost.shape[0] != disp.shape[0] or cost.shape[2:] != disp.shape[2:]:
+        raise ValueError(
+            f"cost volume {tuple(cost.shape)} and disparity {tuple(disp.shape)} differ in "
+            "batch or image size"
+        )
+
+
+def _check_window(window: int, name: str = "window") -> None:
+    if isinstance(window, bool) or not isinstance(window, int) or window < 1 or window % 2 == 0:
+        raise ValueError(f"{name} must be an odd positive integer, got {window!r}")
+
+
+def _candidate(disp: Tensor, ncand: int) -> Tensor:
+    """The candidate index of each disparity: round(d) clamped to 0..ncand-1 (long)."""
+    return torch.round(disp).long().clamp_(0, ncand - 1)
+
+
+def _target(disp: Tensor) -> Tensor:
+    """The right-view column x - round(d) each left pixel matches (long, not clamped)."""
+    width = disp.shape[3]
+    x = torch.arange(width, device=disp.device).view(1, 1, 1, width)
+    return x - torch.round(disp).long()
+
+
+def matched_cost(cost: Tensor, disp: Tensor) -> Tensor:
+    """c1: the cost of each pixel's disparity, ``cost[round(d)]`` (NaN read as +inf).
+
+    Args:
+        cost: B x (D+1) x H x W.
+        disp: B x 1 x H x W.
+
+    Returns:
+        B x 1 x H x W float32.
+    """
+    _check_cost(cost, disp)
+    c1 = cost.gather(1, _candidate(disp, cost.shape[1])).to(torch.float32)
+    return torch.where(torch.isnan(c1), torch.inf, c1)
+
+
+def window_count(
+    height: int, width: int, window: int, device: torch.device | str = "cpu"
+) -> Tensor:
+    """Number of in-image pixels of the window centred on each pixel: 1 x 1 x H x W float32."""
+    r = window // 2
+
+    def along(n: int) -> Tensor:
+        i = torch.arange(n, device=device)
+        return ((i + r).clamp(max=n - 1) - (i - r).clamp(min=0) + 1).to(torch.float32)
+
+    return (along(height)[:, None] * along(width)[None, :]).view(1, 1, height, width)
+
+
+def window_sum(values: Tensor, window: int) -> Tensor:
+    """Sum over the window centred on each pixel, with valid-only borders rescaled.
+
+    Away from the borders this is the plain sum of the ``window x window`` values. Near a
+    border it is the mean of the window's in-image values times ``window**2``, so a border
+    pixel is not ranked lower only because part of its window lies outside the image.
+    (Separable average pools that leave the padding out of the count.)
+
+    Args:
+        values: B x C x H x W float.
+        window: odd side of the window.
+
+    Returns:
+        B x C x H x W float32.
+    """
+    _check_window(window)
+    if window == 1:
+        return values.to(torch.float32)
+    r = window // 2
+    mean = F.avg_pool2d(values.to(torch.float32), (1, window), stride=1, padding=(0, r),
+                        count_include_pad=False)
+    mean = F.avg_pool2d(mean, (window, 1), stride=1, padding=(r, 0), count_include_pad=False)
+    return mean * float(window * window)
+
+
+def _neighbours(disp: Tensor, window: int) -> Iterator[Tensor]:
+    """Each offset's shifted copy of ``disp`` over the window (views, NaN outside the image)."""
+    r = window // 2
+    height, width = disp.shape[2:]
+    padded = F.pad(disp.to(torch.float32), (r, r, r, r), value=math.nan)
+    for dy in range(window):
+        for dx in range(window):
+            yield padded[:, :, dy:dy + height, dx:dx + width]
+
+
+def _counter(disp: Tensor, window: int) -> Tensor:
+    """A zeroed per-pixel counter wide enough for ``window**2`` (uint8 when it fits)."""
+    dtype = torch.uint8 if window * window < 256 else torch.int32
+    return torch.zeros(disp.shape, dtype=dtype, device=disp.device)
+
+
+# -- the measures -----------------------------------------------------------------------------
+def lrc(disp_l: Tensor, disp_r: Tensor, tolerance: float = 1.0) -> Tensor:
+    """LRC, binary: 1 where ``|d_L(x) - d_R(x - round(d_L(x)))| <= tolerance``.
+
+    See :func:`revlight.filters.lrc.left_right_check` (matches outside the image and invalid
+    disparities on either side fail).
+
+    Returns:
+        B x 1 x H x W float32 of 0/1.
+    """
+    return left_right_check(disp_l, disp_r, tolerance).to(torch.float32)
+
+
+def uniqueness(cost: Tensor, disp_l: Tensor) -> Tensor:
+    """UC, binary: the uniqueness constraint.
+
+    The left pixels of a row that map to the same right pixel x - round(d1) compete; the
+    ones with the lowest c1 keep the flag (a scatter-amin of c1 onto the target columns,
+    then a comparison). Ties: every pixel whose c1 equals the lowest one keeps the flag
+    (none of them is beaten by a strictly better match). Pixels with an invalid disparity
+    (<= 0), a non-finite c1 or a target outside the image take no part and get 0.
+
+    Args:
+        cost: B x (D+1) x H x W.
+        disp_l: B x 1 x H x W left disparities.
+
+    Returns:
+        B x 1 x H x W float32 of 0/1.
+    """
+    c1 = matched_cost(cost, disp_l)
+    width = disp_l.shape[3]
+    target = _target(disp_l)
+    valid = (disp_l > 0) & torch.isfinite(c1) & (target >= 0) & (target < width)
+    key = torch.where(valid, c1, torch.inf)
+    target = target.clamp_(0, width - 1)
+    best = torch.full_like(key, torch.inf).scatter_reduce_(3, target, key, "amin")
+    return (valid & (key <= best.gather(3, target))).to(torch.float32)
+
+
+def median_consistency(disp_l: Tensor, window: int = 11, tolerance: float = 1.0) -> Tensor:
+    """MED, binary: 1 where ``|d1 - median of d1 over the window| <= tolerance``.
+
+    Valid-only borders: the median is over the window's in-image pixels; with an even
+    count (only at borders) it is the lower median, the value of rank ceil(n / 2), as
+    ``torch.median``. Computed without sorting: the median lies in [d1 - t, d1 + t] exactly
+    when at least ceil(n / 2) window values are <= d1 + t and fewer than ceil(n / 2) are
+    < d1 - t.
+
+    Args:
+        disp_l: B x 1 x H x W.
+        window: odd side of the window (the paper's 11).
+        tolerance: pixels.
+
+    Returns:
+        B x 1 x H x W float32 of 0/1.
+    """
+    _check_disparity(disp_l)
+    _check_window(window)
+    d = disp_l.to(torch.float32)
+    upper, lower = d + tolerance, d - tolerance
+    at_most, below = _counter(d, window), _counter(d, window)
+    for shifted in _neighbours(d, window):
+        at_most += shifted <= upper
+        below += shifted < lower
+    n = window_count(d.shape[2], d.shape[3], window, d.device)
+    rank = torch.div(n + 1, 2, rounding_mode="floor")
+    return ((at_most >= rank) & (below < rank)).to(torch.float32)
+
+
+def disparity_agreement(disp_l: Tensor, window: int = 11) -> Tensor:
+    """DA: share of the window's in-image pixels whose d1 differs from the centre's by < 1.
+
+    The centre itself counts (so the share is in (0, 1]).
+
+    Args:
+        disp_l: B x 1 x H x W.
+        window: odd side of the window (the paper's 11).
+
+    Returns:
+        B x 1 x H x W float32 in (0, 1].
+    """
+    _check_disparity(disp_l)
+    _check_window(window)
+    d = disp_l.to(torch.float32)
+    lower, upper = d - 1.0, d + 1.0
+    agree = _counter(d, window)
+    for shifted in _neighbours(d, window):
+        agree += (shifted > lower) & (shifted < upper)
+    return agree.to(torch.float32) / window_count(d.shape[2], d.shape[3], window, d.device)
+
+
+def disparity_scattering(disp_l: Tensor, window: int = 11) -> Tensor:
+    """DS: ``-log(number of distinct d1 values in the window / in-image pixels of the window)``.
+
+    Disparities are rounded to integers (negative ones to 0) before counting. Counting is by
+    bit sets: each pixel holds one bit for its value (62 values per int64 word), the window
+    OR of the bit sets (separable, by doubling) holds the values present, and a popcount
+    gives the number of distinct ones. Memory: ceil((max d1 + 1) / 62) int64 maps.
+
+    Args:
+        disp_l: B x 1 x H x W.
+        window: odd side of the window (the paper's 11).
+
+    Returns:
+        B x 1 x H x W float32, <= 0 (0 when the window holds one value only).
+    """
+    _check_disparity(disp_l)
+    _check_window(window)
+    height, width = disp_l.shape[2:]
+    value = torch.round(disp_l).long().clamp_(min=0)
+    words = int(value.max()) // _BITS + 1 if value.numel() else 1
+    word, bit = torch.div(value, _BITS, rounding_mode="floor"), value % _BITS
+    sets = torch.zeros((words, *disp_l.shape), dtype=torch.int64, device=disp_l.device)
+    sets.scatter_(0, word.unsqueeze(0), torch.bitwise_left_shift(torch.ones_like(bit), bit)[None])
+    sets = _or_window(_or_window(sets, 4, window), 3, window)
+    distinct = _popcount(sets).sum(0).to(torch.float32)
+    n = window_count(height, width, window, disp_l.device)
+    return -torch.log(distinct / n)
+
+
+def _or_window(sets: Tensor, dim: int, window: int) -> Tensor:
+    """Bitwise OR over a centred window along ``dim`` (zeros outside), by doubling."""
+    if window == 1:
+        return sets
+    r, size = window // 2, sets.shape[dim]
+    zeros = sets.new_zeros((*sets.shape[:dim], r, *sets.shape[dim + 1:]))
+    run = torch.cat([zeros, sets, zeros], dim)  # run[i] = OR of padded[i .. i + length - 1]
+    length = 1
+    while 2 * length <= window:
+        n = run.shape[dim] - length
+        run = run.narrow(dim, 0, n) | run.narrow(dim, length, n)
+        length *= 2
+    return run.narrow(dim, 0, size) | run.narrow(dim, window - length, size)
+
+
+def _popcount(x: Tensor) -> Tensor:
+    """Number of set bits of non-negative int64 values (SWAR, no multiplication)."""
+    x = x - ((x >> 1) & 0x5555555555555555)
+    x = (x & 0x3333333333333333) + ((x >> 2) & 0x3333333333333333)
+    x = (x + (x >> 4)) & 0x0F0F0F0F0F0F0F0F
+    x = x + (x >> 8)
+    x = x + (x >> 16)
+    x = x + (x >> 32)
+    return x & 0x7F
+
+
+def second_minimum(cost: Tensor, disp: Tensor, chunk_elements: int = SCAN_CHUNK) -> Tensor:
+    """c2m: the cost at the second local minimum of each pixel's cost curve.
+
+    Candidate d is a local minimum of the curve c(0..D) when ``c(d) < c(d-1)`` and
+    ``c(d) <= c(d+1)``, with c(-1) = c(D+1) = +inf: strict on the left and loose on the
+    right, so a flat valley counts once, at its first candidate (the one winner-take-all
+    picks). +inf candidates are never minima. c2m is the lowest local minimum other than the
+    pixel's own candidate round(d1). When the curve has no other local minimum (a single
+    valley, or very few finite candidates near the left border), c2m falls back to the
+    largest finite cost of the curve (a single valley is confident; a curve with one finite
+    candidate gets c2m = c1); with no finite cost at all it is -inf. A curve holding NaN
+    gives NaN. Costs are assumed non-negative and below 3e38.
+
+    The volume is read in row chunks of about ``chunk_elements`` candidates.
+
+    Args:
+        cost: B x (D+1) x H x W, lower = better.
+        disp: B x 1 x H x W, the disparities d1 whose candidate is excluded.
+        chunk_elements: bound on the elements of one chunk's temporaries.
+
+    Returns:
+        B x 1 x H x W float32.
+    """
+    _check_cost(cost, disp)
+    batch, ncand, height, width = cost.shape
+    own = _candidate(disp, ncand)
+    out = torch.empty(disp.shape, dtype=torch.float32, device=cost.device)
+    rows = max(1, min(height, chunk_elements // max(1, batch * ncand * width)))
+    shape = (batch, ncand, rows, width)
+    # Scratch reused by every chunk: flags, the second flag, and penalised costs.
+    minimum = torch.empty(shape, dtype=torch.bool, device=cost.device)
+    loose = torch.empty(shape, dtype=torch.bool, device=cost.device)
+    penalised = torch.empty(shape, dtype=torch.float32, device=cost.device)
+    for y0 in range(0, height, rows):
+        y1 = min(height, y0 + rows)
+        curve = cost[:, :, y0:y1].to(torch.float32)
+        flag, other, value = (t[:, :, :y1 - y0] for t in (minimum, loose, penalised))
+        torch.lt(curve[:, 1:], curve[:, :-1], out=flag[:, 1:])
+        torch.lt(curve[:, 0], torch.inf, out=flag[:, 0])
+        torch.le(curve[:, :-1], curve[:, 1:], out=other[:, :-1])
+        flag[:, :-1] &= other[:, :-1]
+        flag.scatter_(1, own[:, :, y0:y1], False)
+        # Costs that are not minima get +3e38 (inf stays inf): one vectorised pass, where
+        # torch.where / masked_fill are several times slower on CPU.
+        torch.logical_not(flag, out=value)
+        torch.add(curve, value, alpha=_NOT_A_MINIMUM, out=value)
+        c2m = value.amin(1, keepdim=True)
+        none = c2m[:, 0] >= _NOT_A_MINIMUM  # B x h x W: no second local minimum
+        if bool(none.any()):
+            curves = curve.permute(0, 2, 3, 1)[none]  # K x (D+1), only the pixels concerned
+            c2m[:, 0][none] = torch.where(torch.isfinite(curves), curves, -torch.inf).amax(1)
+        out[:, :, y0:y1] = c2m
+    return out
+
+
+def peak_ratio(cost: Tensor, disp: Tensor) -> Tensor:
+    """PKR: ``(c2m + 0.01) / (c1 + 0.01)`` per pixel (0 where c1 is not finite).
+
+    c1 and c2m as in :func:`matched_cost` and :func:`second_minimum`. Costs are assumed
+    non-negative (as census Hamming distances are).
+
+    Returns:
+        B x 1 x H x W float32.
+    """
+    c1 = matched_cost(cost, disp)
+    c2m = second_minimum(cost, disp)
+    ratio = (c2m + PKR_EPS) / (c1 + PKR_EPS)
+    return torch.where(torch.isfinite(c1) & torch.isfinite(c2m), ratio, 0.0)
+
+
+def apkr(cost: Tensor, disp_l: Tensor, window: int = 25) -> Tensor:
+    """APKR: the peak ratio :func:`peak_ratio` summed over the window around each pixel.
+
+    Each pixel's ratio uses its own c1 (at its d1) and c2m (its curve's second local
+    minimum); the map of ratios is then box-summed by :func:`window_sum` (plain sum inside
+    the image, in-image mean times ``window**2`` at the borders). Dividing by the window
+    area would give Kim et al.'s average peak ratio; the ranking is the same.
+
+    Args:
+        cost: B x (D+1) x H x W, lower = better.
+        disp_l: B x 1 x H x W.
+        window: odd side of the window (the paper's 25; 1 gives the plain peak ratio).
+
+    Returns:
+        B x 1 x H x W float32.
+    """
+    _check_window(window)
+    return window_sum(peak_ratio(cost, disp_l), window)
+
+
+def dsm(cost: Tensor, disp_l: Tensor, ds_left: Tensor, ds_right: Tensor) -> Tensor:
+    """DSM, distinctive similarity: ``(DS_L(x) * DS_R(x - d1) + 0.001) / (c1**2 + 0.001)``.
+
+    DS_R is read at the right column x - round(d1), clamped into the image. Pixels whose c1
+    is not finite get 0, and so does any NaN.
+
+    Args:
+        cost: B x (D+1) x H x W.
+        disp_l: B x 1 x H x W.
+        ds_left: B x 1 x H x W, the left image's self-matching minima (the lowest cost of
+            matching it against itself over shifts in [-max_disp/2, max_disp/2] but 0),
+            as ``matcher.self_cost_min(left, radius)`` gives.
+        ds_right: B x 1 x H x W, the same for the right image.
+
+    Returns:
+        B x 1 x H x W float32.
+    """
+    c1 = matched_cost(cost, disp_l)
+    for name, ds in (("ds_left", ds_left), ("ds_right", ds_right)):
+        _check_disparity(ds, name)
+        if ds.shape != disp_l.shape:
+            raise ValueError(f"{name} must be {tuple(disp_l.shape)}, got {tuple(ds.shape)}")
+    width = disp_l.shape[3]
+    right_at = ds_right.to(torch.float32).gather(3, _target(disp_l).clamp_(0, width - 1))
+    value = (ds_left.to(torch.float32) * right_at + DSM_EPS) / (c1 * c1 + DSM_EPS)
+    return torch.where(torch.isfinite(c1) & ~torch.isnan(value), value, 0.0)

@@ -1,0 +1,164 @@
+"""WILD (``filter=wild``): the "W" of the BM/W proxies.
+
+After "Learning confidence measures in the wild" (Tosi et al., BMVC 2017) as the ECCV 2020
+paper uses it: seven confidence measures of the matcher's cost volume and disparity map
+(:mod:`revlight.filters.confidence`); each non-binary one marks the top share of the pixels
+of its image; a pixel is kept when every chosen measure marks it (binary ones: their flag)
+and its disparity is not 0.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import torch
+from torch import Tensor
+
+from revlight.filters import confidence
+from revlight.matching.base import Matcher, Matching
+
+#: Every measure WILD knows, in the paper's order; the binary ones are flags, not ranks.
+MEASURES: tuple[str, ...] = ("da", "ds", "lrc", "apkr", "dsm", "uc", "med")
+BINARY: frozenset[str] = frozenset({"lrc", "uc", "med"})
+
+
+def top_share(values: Tensor, top: float) -> Tensor:
+    """Marks, per image, the pixels whose value is among the top ``top`` share.
+
+    The threshold is the k-th largest value of the image, k = ceil(top * H * W); every pixel
+    at or above it is marked, so ties at the threshold are all marked (the share can then
+    exceed ``top``). NaN ranks lowest.
+
+    Args:
+        values: B x 1 x H x W.
+        top: share in (0, 1].
+
+    Returns:
+        bool B x 1 x H x W.
+    """
+    batch = values.shape[0]
+    flat = torch.nan_to_num(values.reshape(batch, -1).to(torch.float32), nan=-math.inf)
+    count = flat.shape[1]
+    k = min(count, max(1, math.ceil(top * count - 1e-9)))
+    threshold = flat.kthvalue(count - k + 1, dim=1).values  # the k-th largest
+    return (flat >= threshold[:, None]).view(values.shape)
+
+
+class WILD:
+    """``filter=wild``: keep the pixels every chosen confidence measure trusts.
+
+    Args:
+        measures: which of da, ds, lrc, apkr, dsm, uc, med to use (all seven by default, as
+            the authors did). dsm needs a matcher with ``self_cost_min`` (BM has it).
+        top: share of the pixels each non-binary measure marks (the paper's 0.4).
+        tolerance: LRC and MED tolerance in pixels (the paper's 1).
+        med_window, da_window, ds_window, apkr_window: odd window sides of MED, DA, DS
+            (11) and APKR (25).
+    """
+
+    def __init__(
+        self,
+        measures: Sequence[str] = MEASURES,
+        top: float = 0.4,
+        tolerance: float = 1.0,
+        med_window: int = 11,
+        da_window: int = 11,
+        ds_window: int = 11,
+        apkr_window: int = 25,
+    ) -> None:
+        if isinstance(measures, str) or not isinstance(measures, Sequence) or not measures:
+            raise ValueError(
+                f"measures must be a non-empty list of names out of {', '.join(MEASURES)}; "
+                f"got {measures!r}"
+            )
+        unknown = [m for m in measures if m not in MEASURES]
+        if unknown:
+            raise ValueError(
+                f"unknown WILD measure(s) {', '.join(repr(m) for m in unknown)}; "
+                f"known: {', '.join(MEASURES)}"
+            )
+        if isinstance(top, bool) or not isinstance(top, (int, float)) or not 0 < top <= 1:
+            raise ValueError(f"top must be a share in (0, 1], got {top!r}")
+        if isinstance(tolerance, bool) or not isinstance(tolerance, (int, float)) or tolerance < 0:
+            raise ValueError(f"tolerance must be a number >= 0, got {tolerance!r}")
+        windows = {"med_window": med_window, "da_window": da_window, "ds_window": ds_window,
+                   "apkr_window": apkr_window}
+        for name, window in windows.items():
+            confidence._check_window(window, name)
+        self.measures = tuple(dict.fromkeys(measures))  # in the given order, once each
+        self.top = float(top)
+        self.tolerance = float(tolerance)
+        self.med_window, self.da_window = med_window, da_window
+        self.ds_window, self.apkr_window = ds_window, apkr_window
+
+    def __repr__(self) -> str:
+        return (
+            f"WILD(measures={list(self.measures)}, top={self.top}, tolerance={self.tolerance}, "
+            f"med_window={self.med_window}, da_window={self.da_window}, "
+            f"ds_window={self.ds_window}, apkr_window={self.apkr_window})"
+        )
+
+    def confidences(
+        self, matching: Matching, left: Tensor, right: Tensor, matcher: Matcher | None = None
+    ) -> dict[str, Tensor]:
+        """Each chosen measure's map B x 1 x H x W (higher = more confident), by name.
+
+        Raises:
+            ValueError: the matching lacks what a measure needs (a cost volume, the
+                right-view disparity, or a matcher with ``self_cost_min`` for dsm).
+        """
+        who = type(matcher).__name__ if matcher is not None else "the matcher"
+        cost, disp = matching.cost, matching.disparity
+        if cost is None:
+            raise ValueError(
+                f"filter 'wild' needs a cost volume; {who} gives none (Matching.cost is None): "
+                "use a matcher with a cost volume, such as bm"
+            )
+        maps: dict[str, Tensor] = {}
+        for name in self.measures:
+            if name == "da":
+                maps[name] = confidence.disparity_agreement(disp, self.da_window)
+            elif name == "ds":
+                maps[name] = confidence.disparity_scattering(disp, self.ds_window)
+            elif name == "med":
+                maps[name] = confidence.median_consistency(disp, self.med_window, self.tolerance)
+            elif name == "apkr":
+                maps[name] = confidence.apkr(cost, disp, self.apkr_window)
+            elif name == "uc":
+                maps[name] = confidence.uniqueness(cost, disp)
+            elif name == "lrc":
+                if matching.disparity_right is None:
+                    raise ValueError(
+                        f"WILD measure 'lrc' needs the right-view disparity; {who} gives none "
+                        "(Matching.disparity_right is None): drop 'lrc' from measures"
+                    )
+                maps[name] = confidence.lrc(disp, matching.disparity_right, self.tolerance)
+            elif name == "dsm":
+                ds_left, ds_right = self._self_matching(cost, left, right, matcher, who)
+                maps[name] = confidence.dsm(cost, disp, ds_left, ds_right)
+        return maps
+
+    def _self_matching(
+        self, cost: Tensor, left: Tensor, right: Tensor, matcher: Matcher | None, who: str
+    ) -> tuple[Tensor, Tensor]:
+        self_cost_min = getattr(matcher, "self_cost_min", None)
+        if not callable(self_cost_min):
+            raise ValueError(
+                f"WILD measure 'dsm' needs matcher.self_cost_min(image, radius) (the lowest "
+                f"cost of matching an image against itself); {who} has none: use matcher=bm "
+                "or drop 'dsm' from measures"
+            )
+        if left is None or right is None:
+            raise ValueError("WILD measure 'dsm' needs the left and right images")
+        radius = (cost.shape[1] - 1) // 2  # max_disp // 2, as the authors'
+        return self_cost_min(left, radius=radius), self_cost_min(right, radius=radius)
+
+    def __call__(
+        self, matching: Matching, left: Tensor, right: Tensor, matcher: Matcher | None = None
+    ) -> Tensor:
+        """Returns the bool mask B x 1 x H x W of the pixels every measure marks, d1 != 0."""
+        keep = matching.disparity != 0
+        for name, values in self.confidences(matching, left, right, matcher).items():
+            keep &= values > 0.5 if name in BINARY else top_share(values, self.top)
+        return keep

@@ -1,0 +1,283 @@
+"""Census transform, Hamming distances and census cost volumes (shared by BM and SGM).
+
+The census code of a pixel has one bit per neighbour of its ``window x window`` window
+(24 bits for 5 x 5). Neighbours are taken in raster order (top-left first, row by row,
+skipping the centre); neighbour ``k`` of ``n = window**2 - 1`` sets bit ``n - 1 - k``, so
+the code written in binary lists the neighbours in raster order, most significant first.
+A bit is set when the neighbour is strictly darker than the centre. Image borders are
+replicated. Codes are non-negative ``int32`` (at most 31 bits, so windows 3 and 5).
+
+Cost volumes are float32 (costs are small integers, exact in float32, and +inf marks the
+impossible candidates). They are built one candidate disparity at a time: each step is
+vectorised over batch x rows x columns and works in a few reused B x H x W buffers that
+stay in cache. On the 2-core CPU that measured 2-3 times faster than steps of several
+candidates at once, whose temporaries no longer fit in cache.
+
+Costs of a ``block x block`` box (``block > 1``) sum the Hamming distances of the box cells
+that exist: inside the image and with a possible candidate (right column ``x - d >= 0``),
+rescaled by ``block**2 / (number of such cells)``. Interior costs are therefore plain integer
+sums, boxes cut by a border get the mean of their valid part times the box area, and every
+candidate with ``x - d >= 0`` (d = 0 included) stays finite: the impossible set is exactly
+the contract's ``x - d < 0``.
+"""
+
+from __future__ import annotations
+
+import torch
+import torch.nn.functional as F
+from torch import Tensor
+
+#: ITU-R BT.601 luma weights of R, G, B.
+LUMA_601 = (0.299, 0.587, 0.114)
+
+#: Census windows whose codes fit a non-negative int32.
+CENSUS_WINDOWS = (3, 5)
+
+
+def to_grey(image: Tensor) -> Tensor:
+    """Grey levels of an image.
+
+    Args:
+        image: B x C x H x W float, C = 3 (RGB, ITU-R 601 luma) or 1 (returned as is).
+
+    Returns:
+        B x 1 x H x W of the image's dtype.
+    """
+    if image.dim() != 4 or image.shape[1] not in (1, 3):
+        raise ValueError(f"to_grey needs B x 3 x H x W or B x 1 x H x W, got {tuple(image.shape)}")
+    if image.shape[1] == 1:
+        return image
+    r, g, b = LUMA_601
+    return r * image[:, 0:1] + g * image[:, 1:2] + b * image[:, 2:3]
+
+
+def check_census_window(window: int) -> int:
+    """The window if it is a supported census window (3 or 5), else ValueError."""
+    if isinstance(window, bool) or window not in CENSUS_WINDOWS:
+        raise ValueError(
+            f"census_window must be one of {CENSUS_WINDOWS} (codes are int32), got {window!r}"
+        )
+    return window
+
+
+def census_bits(window: int) -> int:
+    """Number of bits of a census code (one per neighbour): 8 for 3 x 3, 24 for 5 x 5."""
+    return check_census_window(window) ** 2 - 1
+
+
+def census_transform(grey: Tensor, window: int = 5) -> Tensor:
+    """Census codes of a grey image (bit order in the module docstring).
+
+    Args:
+        grey: B x 1 x H x W float.
+        window: census window side, 3 or 5.
+
+    Returns:
+        B x 1 x H x W int32 codes.
+    """
+    if grey.dim() != 4 or grey.shape[1] != 1:
+        raise ValueError(f"census_transform needs a grey image B x 1 x H x W, got {tuple(grey.shape)}")
+    if not grey.is_floating_point():
+        grey = grey.float()
+    bits = census_bits(window)
+    r = window // 2
+    height, width = grey.shape[-2:]
+    padded = F.pad(grey, (r, r, r, r), mode="replicate")
+    code = torch.zeros(grey.shape, dtype=torch.int32, device=grey.device)
+    bit = bits - 1
+    for dy in range(window):
+        for dx in range(window):
+            if dy == r and dx == r:
+                continue
+            darker = padded[..., dy:dy + height, dx:dx + width] < grey
+            code |= darker.to(torch.int32) << bit
+            bit -= 1
+    return code
+
+
+def popcount_(x: Tensor, scratch: Tensor | None = None) -> Tensor:
+    """Set bits of every int32 element, in place (SWAR: parallel bit counts in the word).
+
+    Args:
+        x: int32 tensor, overwritten with its bit counts (0..32). Census codes (at most 31
+            bits) never overflow; a set sign bit relies on int32 wrap-around.
+        scratch: optional contiguous int32 tensor of ``x``'s shape, reused as temporary.
+
+    Returns:
+        ``x``.
+    """
+    t = torch.empty_like(x) if scratch is None else scratch
+    # Bit pairs, nibbles, bytes; the masks also clear what an arithmetic shift drags in.
+    torch.bitwise_right_shift(x, 1, out=t)
+    t &= 0x55555555
+    x -= t
+    torch.bitwise_right_shift(x, 2, out=t)
+    t &= 0x33333333
+    x &= 0x33333333
+    x += t
+    torch.bitwise_right_shift(x, 4, out=t)
+    x += t
+    x &= 0x0F0F0F0F
+    # Sum the four byte counts without a multiply (no int32 overflow).
+    torch.bitwise_right_shift(x, 8, out=t)
+    x += t
+    torch.bitwise_right_shift(x, 16, out=t)
+    x += t
+    x &= 0x3F
+    return x
+
+
+def hamming(a: Tensor, b: Tensor) -> Tensor:
+    """Hamming distance (popcount of XOR) of int32 codes, broadcast.
+
+    Args:
+        a, b: int32 tensors (census codes).
+
+    Returns:
+        int32 tensor of bit differences.
+    """
+    if a.dtype != torch.int32 or b.dtype != torch.int32:
+        raise TypeError(f"hamming needs int32 codes, got {a.dtype} and {b.dtype}")
+    return popcount_(torch.bitwise_xor(a, b))
+
+
+def check_block(block: int) -> int:
+    """The block if it is a positive odd integer, else ValueError."""
+    if isinstance(block, bool) or not isinstance(block, int) or block < 1 or block % 2 == 0:
+        raise ValueError(f"block must be a positive odd integer, got {block!r}")
+    return block
+
+
+def _edge_scale(n: int, r: int, block: int, device: torch.device) -> Tensor:
+    """block / (cells of a block-wide window centred on each of n positions inside 0..n-1)."""
+    i = torch.arange(n, device=device)
+    inside = i.clamp(max=r) + (n - 1 - i).clamp(max=r) + 1
+    return block / inside.to(torch.float32)
+
+
+class CensusCosts:
+    """The census costs of a pair, one candidate disparity at a time, in reused buffers.
+
+    Each :meth:`plane` call is vectorised over batch x rows x columns; the buffers (a few
+    B x H x W images) are allocated once, so a loop over candidates allocates nothing.
+
+    Args:
+        left_census: B x 1 x H x W int32 codes of the left view.
+        right_census: B x 1 x H x W int32 codes of the right view.
+        block: odd side of the box the Hamming distances are summed over (1: per pixel).
+    """
+
+    def __init__(self, left_census: Tensor, right_census: Tensor, block: int = 1) -> None:
+        if left_census.shape != right_census.shape or left_census.dim() != 4 or (
+            left_census.shape[1] != 1
+        ):
+            raise ValueError(
+                f"census codes must be two B x 1 x H x W tensors of one shape, got "
+                f"{tuple(left_census.shape)} and {tuple(right_census.shape)}"
+            )
+        for codes in (left_census, right_census):
+            if codes.dtype != torch.int32:
+                raise TypeError(f"census codes must be int32, got {codes.dtype}")
+        self.block = check_block(block)
+        self.left = left_census
+        batch, _, height, width = left_census.shape
+        self.shape = (batch, 1, height, width)
+        r = self.r = block // 2
+        device = left_census.device
+        # Right codes shifted by d are the view [W - d, 2W - d) of one padded copy.
+        self._right = F.pad(right_census, (width, 0))
+        # Hamming distances live inside a zero border, so box sums need no padding step.
+        self._padded = torch.zeros(
+            batch, 1, height + 2 * r, width + 2 * r, dtype=torch.int32, device=device
+        )
+        self._diff = self._padded[..., r:r + height, r:r + width]
+        self._scratch = torch.empty(self.shape, dtype=torch.int32, device=device)
+        self._plane = torch.empty(self.shape, dtype=torch.float32, device=device)
+        if block > 1:
+            self._rows = torch.empty(
+                batch, 1, height + 2 * r, width, dtype=torch.int32, device=device
+            )
+            self._box = torch.empty(self.shape, dtype=torch.int32, device=device)
+            self._row_scale = _edge_scale(height, r, block, device).view(-1, 1)
+            # Columns within r of the left end (x - d < r) of a slice wider than 2r.
+            self._col_scale = block / (torch.arange(r, device=device) + r + 1.0)
+
+    def plane(self, d: int, out: Tensor | None = None) -> Tensor:
+        """The costs of candidate d: left x against right x - d.
+
+        Args:
+            d: candidate disparity, >= 0.
+            out: B x 1 x H x W float32 to write into (a view of a volume); default an
+                internal buffer that the next call overwrites.
+
+        Returns:
+            B x 1 x H x W float32, +inf where ``x - d < 0``.
+        """
+        out = self._plane if out is None else out
+        batch, _, height, width = self.shape
+        if d >= width:
+            return out.fill_(torch.inf)
+        diff = self._diff
+        torch.bitwise_xor(self.left, self._right[..., width - d:2 * width - d], out=diff)
+        popcount_(diff, self._scratch)
+        if self.block == 1:
+            out.copy_(diff)
+        else:
+            self._box_sum(d, out)
+        out[..., :d] = torch.inf
+        return out
+
+    def _box_sum(self, d: int, out: Tensor) -> None:
+        """Box sums of the valid cells (x >= d, inside the image) rescaled to the full box."""
+        block, r = self.block, self.r
+        height, width = self.shape[-2:]
+        self._diff[..., :d] = 0  # impossible cells take no part in any box
+        padded, rows, box = self._padded, self._rows, self._box
+        torch.add(padded[..., 0:width], padded[..., 1:width + 1], out=rows)
+        for k in range(2, block):
+            rows += padded[..., k:k + width]
+        torch.add(rows[..., 0:height, :], rows[..., 1:height + 1, :], out=box)
+        for k in range(2, block):
+            box += rows[..., k:k + height, :]
+        out.copy_(box)
+        # Boxes cut by a border: count = rows inside x columns inside, both separable.
+        if height > 2 * r:
+            out[..., :r, :] *= self._row_scale[:r]
+            out[..., height - r:, :] *= self._row_scale[height - r:]
+        else:
+            out *= self._row_scale
+        valid = out[..., d:]
+        if width - d > 2 * r:
+            valid[..., :r] *= self._col_scale
+            valid[..., width - d - r:] *= self._col_scale.flip(0)
+        else:
+            valid *= _edge_scale(width - d, r, block, out.device)
+
+
+def census_cost_volume(
+    left_census: Tensor, right_census: Tensor, max_disp: int, block: int = 1
+) -> Tensor:
+    """Census Hamming cost volume, optionally summed over a box (see the module docstring).
+
+    Built one candidate at a time into the preallocated volume; no other temporary is larger
+    than a few B x H x W images.
+
+    Args:
+        left_census: B x 1 x H x W int32 codes of the left view.
+        right_census: B x 1 x H x W int32 codes of the right view.
+        max_disp: the largest candidate D.
+        block: odd side of the aggregation box (1: per-pixel Hamming distance).
+
+    Returns:
+        B x (D+1) x H x W float32, contiguous (lower = better), +inf where ``x - d < 0``;
+        d = 0 is finite everywhere. Integer valued away from borders (exact in float32).
+    """
+    costs = CensusCosts(left_census, right_census, block)
+    batch, _, height, width = costs.shape
+    cost = torch.empty(
+        (batch, max_disp + 1, height, width), dtype=torch.float32, device=left_census.device
+    )
+    for d in range(min(max_disp, width - 1) + 1):
+        costs.plane(d, out=cost[:, d:d + 1])
+    cost[:, width:] = torch.inf  # candidates that no column can take
+    return cost
