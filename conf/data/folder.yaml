@@ -4,6 +4,7 @@ root: ${oc.env:REVLIGHT_DATA,data}/stereo  # dataset folder (REVLIGHT_DATA sets 
 split: ""  # the split a task reads
 val_split: null  # split validated on while training (null: none)
 limit: null  # read only the first N frames (null: all)
+max_disp: 192  # largest disparity of the dataset (matchers and networks default to it)
 left: left  # left image subfolder
 right: right  # right image subfolder
 gt: null  # ground-truth subfolder (16-bit PNG x256 or PFM; null: none)

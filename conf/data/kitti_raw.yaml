@@ -4,6 +4,7 @@ root: ${oc.env:REVLIGHT_DATA,data}/kitti_raw  # dataset folder (REVLIGHT_DATA se
 split: kitti_raw_train  # the paper's training split (all: every drive found, or a file list)
 val_split: null  # split validated on while training (null: none)
 limit: null  # read only the first N frames (null: all)
+max_disp: 192  # largest disparity of the dataset (matchers and networks default to it)
 skip_missing: false  # leave out listed frames missing under root (false: fail)
 loader:
   batch_size: 2      # training batch

@@ -4,6 +4,7 @@ root: ${oc.env:REVLIGHT_DATA,data}/MiddEval3  # dataset folder (REVLIGHT_DATA se
 split: trainingQ  # the split a task reads
 val_split: null  # split validated on while training (null: none)
 limit: null  # read only the first N frames (null: all)
+max_disp: 192  # largest disparity of the dataset (matchers and networks default to it)
 loader:
   batch_size: 2      # training batch
   num_workers: 2     # loader processes

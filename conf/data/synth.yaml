@@ -4,6 +4,7 @@ root: ${oc.env:REVLIGHT_DATA,data}/synth  # dataset folder (REVLIGHT_DATA sets t
 split: training  # the split a task reads
 val_split: null  # split validated on while training (null: none)
 limit: null  # read only the first N frames (null: all)
+max_disp: 64  # largest disparity of the dataset (matchers and networks default to it)
 n_train: 400  # training frames (the unlabelled set; ground truth only measures proxies)
 n_test: 40  # testing frames
 seed: 0  # seed of the scenes

@@ -1,6 +1,6 @@
 # Semi-global matching (Hirschmueller 2008) on 5 x 5 census Hamming costs.
 name: sgm            # registered matcher (revlight)
-max_disp: 192        # largest candidate disparity (the authors' 192 at KITTI resolution)
+max_disp: ${oc.select:data.max_disp,192}  # largest candidate disparity: the dataset's (192 on KITTI)
 paths: 8             # scanline directions: 8 (with diagonals) or 4
 p1: 8                # penalty of a 1 px disparity change along a path (census bits)
 p2: 48               # penalty of a larger change (>= p1)

@@ -11,8 +11,9 @@ from torch.utils.data import DataLoader, Dataset
 from revlight.data.augment import Augment
 from revlight.registry import build
 
-#: Keys of a ``data`` config that configure loading, not the dataset itself.
-LOADER_KEYS = ("loader", "val_split")
+#: Keys of a ``data`` config that are not the dataset's arguments: loading settings and the
+#: dataset's disparity range (``max_disp``, read by the matcher and network configs).
+LOADER_KEYS = ("loader", "val_split", "max_disp")
 
 
 def dataset_from_config(data_cfg: Any, **overrides: Any) -> Dataset:

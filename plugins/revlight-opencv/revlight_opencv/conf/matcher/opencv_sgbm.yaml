@@ -1,6 +1,6 @@
 # OpenCV semi-global block matching (cv2.StereoSGBM) on the colour pair.
 name: opencv_sgbm        # registered matcher (revlight-opencv)
-max_disp: 192            # largest disparity; OpenCV searches ceil((max_disp+1)/16)*16 of them
+max_disp: ${oc.select:data.max_disp,192}  # largest disparity (the dataset's); OpenCV searches ceil((max_disp+1)/16)*16
 block_size: 5            # matched block side (odd)
 p1: null                 # small-jump penalty; null: 8 * channels * block_size^2
 p2: null                 # large-jump penalty; null: 32 * channels * block_size^2

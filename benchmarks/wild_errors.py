@@ -1,0 +1,65 @@
+"""Where BM/W's kept pixels go wrong on synthetic scenes, with and without sensor noise.
+
+For frames of the synthetic scene generator (seeds 100.., 384 x 128, max disparity 64),
+prints per setting: raw BM's share of non-occluded pixels off by more than 1 px, BM/W's
+density, the share of its pixels off by more than 1 px, the ratio of the two error shares
+(the target asks for at least 20), and how many of BM/W's wrong pixels are far (true
+disparity under 3 px) or sky.
+
+    python benchmarks/wild_errors.py --frames 10
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import torch
+
+
+def measure(frames: int, photometric: bool) -> dict[str, float]:
+    import revlight
+    from revlight.data.synth import render_frame
+
+    matcher = revlight.build("matcher", "bm", max_disp=64)
+    wild = revlight.build("filter", "wild")
+    raw = raw_bad = kept = kept_bad = far = sky = 0
+    for seed in range(100, 100 + frames):
+        f = render_frame(seed, photometric=photometric)
+        # As stored in the dataset: 8-bit images.
+        view = lambda a: (torch.from_numpy(a).permute(2, 0, 1)[None] * 255).round() / 255  # noqa: E731
+        left, right = view(f["left"]), view(f["right"])
+        gt = torch.from_numpy(f["disp_noc"])[None, None]
+        surface = torch.from_numpy(f["surface"])[None, None]
+        matching = matcher(left, right)
+        mask = wild(matching, left, right, matcher) & (gt > 0)
+        wrong = (matching.disparity - gt).abs() > 1
+        raw += int((gt > 0).sum())
+        raw_bad += int((wrong & (gt > 0)).sum())
+        kept += int(mask.sum())
+        kept_bad += int((wrong & mask).sum())
+        far += int((wrong & mask & (gt < 3)).sum())
+        sky += int((wrong & mask & (surface == 0)).sum())
+    return {
+        "raw_bad": 100 * raw_bad / raw, "density": 100 * kept / raw,
+        "kept_bad": 100 * kept_bad / max(kept, 1),
+        "ratio": (raw_bad / raw) / max(kept_bad / max(kept, 1), 1e-9),
+        "far": 100 * far / max(kept_bad, 1), "sky": 100 * sky / max(kept_bad, 1),
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--frames", type=int, default=10)
+    args = parser.parse_args()
+    print("| images | raw BM > 1 px % | BM/W density % | BM/W > 1 px % | ratio | "
+          "wrong ones far (< 3 px) % | wrong ones on sky % |")
+    print("|:--|--:|--:|--:|--:|--:|--:|")
+    for photometric in (True, False):
+        r = measure(args.frames, photometric)
+        name = "with sensor noise" if photometric else "noise-free"
+        print(f"| {name} | {r['raw_bad']:.1f} | {r['density']:.1f} | {r['kept_bad']:.2f} | "
+              f"{r['ratio']:.1f} | {r['far']:.0f} | {r['sky']:.0f} |")
+
+
+if __name__ == "__main__":
+    main()
