@@ -45,8 +45,8 @@ def kitti2015(root: Path, split: str = "training", ids=("000000_10", "000001_10"
             io.write_disparity(base / "disp_noc_0" / f"{stem}.png", noc)
             obj = np.zeros((H, W), np.uint8)
             obj[5:, 10:] = 2
-            cv2.imwrite(str(base / "obj_map" / f"{stem}.png"), obj) if (base / "obj_map").mkdir(
-                exist_ok=True) is None else None
+            (base / "obj_map").mkdir(exist_ok=True)
+            cv2.imwrite(str(base / "obj_map" / f"{stem}.png"), obj)
             io.atomic_write_text(base / "calib_cam_to_cam" / f"{stem[:6]}.txt", KITTI_CALIB)
     return root
 

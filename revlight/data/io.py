@@ -66,7 +66,12 @@ def _require_file(path: Path, what: str) -> None:
         raise DataError(path, f"{problem} (expected {what})")
 
 
-def _imread(path: str | os.PathLike, what: str, flags: int = cv2.IMREAD_UNCHANGED) -> np.ndarray:
+def read_raw_image(path: str | os.PathLike, what: str, flags: int = cv2.IMREAD_UNCHANGED) -> np.ndarray:
+    """An image file decoded as stored (dtype and channels untouched, OpenCV's BGR order).
+
+    Raises:
+        DataError: missing or corrupt file; ``what`` says what was expected there.
+    """
     path = Path(path)
     _require_file(path, what)
     raw = np.fromfile(path, dtype=np.uint8)
@@ -81,7 +86,7 @@ def read_image(path: str | os.PathLike) -> np.ndarray:
 
     Grey images (ETH3D) are repeated on the three channels; an alpha channel is dropped.
     """
-    image = _imread(path, "an image")
+    image = read_raw_image(path, "an image")
     scale = 65535.0 if image.dtype == np.uint16 else 255.0
     if image.dtype not in (np.uint8, np.uint16):
         raise DataError(path, f"unsupported image type {image.dtype} (expected 8 or 16 bit)")
@@ -113,7 +118,7 @@ def read_png16(path: str | os.PathLike, scale: float = PNG16_SCALE, what: str = 
     Raises:
         DataError: missing or corrupt file, or a PNG that is not single-channel 16-bit.
     """
-    image = _imread(path, f"a 16-bit PNG of {what} x {scale:g}")
+    image = read_raw_image(path, f"a 16-bit PNG of {what} x {scale:g}")
     if image.dtype != np.uint16 or image.ndim != 2:
         channels = 1 if image.ndim == 2 else image.shape[2]
         raise DataError(

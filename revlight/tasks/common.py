@@ -27,8 +27,7 @@ def write_metrics(out: Path, results: dict[str, dict[str, float]], table: str) -
 
 
 def progress(items: Iterable[T], total: int, desc: str) -> Iterator[T]:
-    """A progress bar with rate and ETA on stderr (tqdm), silent when stderr is no terminal
-    and the run is short."""
+    """``items`` with a progress bar (rate and ETA) on stderr."""
     from tqdm import tqdm
 
     yield from tqdm(items, total=total, desc=desc, unit="frame", file=sys.stderr,

@@ -62,15 +62,14 @@ def evaluate_folder(
         pred = read_prediction(predictions, meta["id"], gt.shape[-2:])
         disparity_metrics.update(pred, gt, gt_noc=gt_noc, obj=obj)
         if meta["focal"] > 0 and meta["baseline"] > 0:
-            regions = {"all": None, "noc": gt_noc, "obj": obj}
-            for region, mask in regions.items():
-                if region != "all" and mask is None:
+            # The same regions as the disparity metrics: (region, ground truth, mask).
+            for region, target, mask in (("all", gt, None), ("noc", gt_noc, None),
+                                         ("obj", gt, obj)):
+                if target is None or (region == "obj" and mask is None):
                     continue
                 metric = depth_metrics.setdefault(region, DepthMetrics(per_image=per_image,
                                                                        max_depth=max_depth))
-                target = gt_noc if region == "noc" else gt
-                metric.update(pred, target, meta["focal"], meta["baseline"],
-                              region=obj if region == "obj" else None)
+                metric.update(pred, target, meta["focal"], meta["baseline"], region=mask)
         if save_viz and out is not None:
             save_frame_viz(out / "viz", meta["id"], pred[0, 0].numpy(), gt[0, 0].numpy(),
                            None if gt_noc is None else gt_noc[0, 0].numpy())

@@ -200,7 +200,7 @@ class StereoDataset(Dataset):
 
 def _read_mask(path: Path) -> np.ndarray:
     """An 8-bit mask or object map as H x W uint8."""
-    image = io._imread(path, "an 8-bit mask")
+    image = io.read_raw_image(path, "an 8-bit mask")
     if image.ndim == 3:
         image = image[:, :, 0]
     if image.dtype != np.uint8:
