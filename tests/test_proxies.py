@@ -105,3 +105,15 @@ def test_traditional_proxy_needs_a_matcher():
                             filter=None)
     batch = {"left": torch.rand(1, 3, 16, 32), "right": torch.rand(1, 3, 16, 32)}
     assert source(batch).shape == (1, 1, 16, 32)
+
+
+def test_hole_filled_sgm_proxies_are_dense(synth_root, tmp_path):
+    sparse = run(proxies_cfg(synth_root, tmp_path / "s", "matcher=sgm", "filter=lrc"))
+    dense = run(proxies_cfg(synth_root, tmp_path / "d", "matcher=sgm", "filter=lrc",
+                            "proxy.holefill=true"))
+    assert sparse["all"]["density"] < 90
+    assert dense["all"]["density"] == 100 and dense["all"]["overlap"] == 100
+    # Filling keeps every pixel the check kept.
+    s = io.read_disparity(tmp_path / "s" / "proxies" / "000000_10.png")
+    d = io.read_disparity(tmp_path / "d" / "proxies" / "000000_10.png")
+    np.testing.assert_array_equal(d[s > 0], s[s > 0])
