@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from revlight.data import io
-from revlight.data.datasets.base import Frame, StereoDataset
+from revlight.data.datasets.base import Frame, StereoDataset, map_size_error, pair_size_error
 from revlight.data.io import DataError
 from revlight.data.module import dataset_from_config
 from revlight.tasks.common import output_dir, progress
@@ -67,10 +67,9 @@ def check_frame(frame: Frame) -> list[DataError]:
     size = None
     if len(images) == 2:
         left, right = images["left"], images["right"]
-        if left.shape != right.shape:
-            problems.append(DataError(frame.right, f"size {right.shape[1]}x{right.shape[0]} "
-                                      f"differs from the left image {frame.left} "
-                                      f"({left.shape[1]}x{left.shape[0]})"))
+        mismatch = pair_size_error(frame, left.shape, right.shape)
+        if mismatch is not None:
+            problems.append(mismatch)
         size = left.shape[:2]
     elif "left" in images:
         size = images["left"].shape[:2]
@@ -83,9 +82,9 @@ def check_frame(frame: Frame) -> list[DataError]:
         except DataError as exc:
             problems.append(exc)
             continue
-        if size is not None and disparity.shape != size:
-            problems.append(DataError(path, f"size {disparity.shape[1]}x{disparity.shape[0]} "
-                                            f"differs from its image ({size[1]}x{size[0]})"))
+        mismatch = None if size is None else map_size_error(path, disparity.shape, size)
+        if mismatch is not None:
+            problems.append(mismatch)
         if path.suffix.lower() == ".png" and key != "lidar" and size is not None:
             problem = encoding_problem(disparity, size[1])
             if problem:

@@ -16,6 +16,7 @@ import numpy as np
 import torch
 
 from revlight.data import io
+from revlight.data.datasets.base import size_error
 from revlight.data.io import DataError
 from revlight.data.module import dataset_from_config
 from revlight.tasks.common import output_dir, progress, write_metrics
@@ -29,9 +30,8 @@ def read_prediction(folder: Path, sample_id: str, size: tuple[int, int]) -> torc
     if not path.is_file():
         raise DataError(path, f"no prediction for frame '{sample_id}' in {folder}")
     disparity = io.read_disparity(path)
-    if disparity.shape != size:
-        raise DataError(path, f"size {disparity.shape[1]}x{disparity.shape[0]} differs from "
-                              f"the frame's {size[1]}x{size[0]}")
+    if disparity.shape != tuple(size):
+        raise size_error(path, disparity.shape, f"the frame's {size[1]}x{size[0]}")
     return torch.from_numpy(disparity)[None, None]
 
 

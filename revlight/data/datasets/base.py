@@ -53,6 +53,30 @@ class Frame:
     baseline: float = 0.0
 
 
+def existing(path: Path) -> Path | None:
+    """``path`` if the file exists, else None (optional files of a frame)."""
+    return path if path.is_file() else None
+
+
+def size_error(path: Path, shape: tuple[int, ...], against: str) -> DataError:
+    """The error of a file whose H x W ``shape`` differs from ``against`` (what it must match)."""
+    return DataError(path, f"size {shape[1]}x{shape[0]} differs from {against}")
+
+
+def pair_size_error(frame: Frame, left: tuple[int, ...], right: tuple[int, ...]) -> DataError | None:
+    """The error of a right image whose size differs from its left image's, or None."""
+    if left[:2] == right[:2]:
+        return None
+    return size_error(frame.right, right, f"the left image {frame.left} ({left[1]}x{left[0]})")
+
+
+def map_size_error(path: Path, shape: tuple[int, ...], size: tuple[int, int]) -> DataError | None:
+    """The error of a map (ground truth, mask, proxy) not of its image's size, or None."""
+    if tuple(shape[:2]) == tuple(size):
+        return None
+    return size_error(path, shape, f"its image ({size[1]}x{size[0]})")
+
+
 def _tensor(array: np.ndarray) -> torch.Tensor:
     """H x W -> 1 x H x W, H x W x C -> C x H x W."""
     array = np.ascontiguousarray(array)
@@ -135,22 +159,16 @@ class StereoDataset(Dataset):
 
     def read_pair(self, frame: Frame) -> tuple[np.ndarray, np.ndarray]:
         left, right = io.read_image(frame.left), io.read_image(frame.right)
-        if left.shape != right.shape:
-            raise DataError(
-                frame.right,
-                f"size {right.shape[1]}x{right.shape[0]} differs from the left image "
-                f"{frame.left} ({left.shape[1]}x{left.shape[0]})",
-            )
+        error = pair_size_error(frame, left.shape, right.shape)
+        if error is not None:
+            raise error
         return left, right
 
     def _map(self, path: Path, size: tuple[int, int], reader: Any = io.read_disparity) -> np.ndarray:
         values = reader(path)
-        if values.shape[:2] != size:
-            raise DataError(
-                path,
-                f"size {values.shape[1]}x{values.shape[0]} differs from its image "
-                f"({size[1]}x{size[0]})",
-            )
+        error = map_size_error(path, values.shape, size)
+        if error is not None:
+            raise error
         return values
 
     def __getitem__(self, index: int) -> Sample:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from revlight.data.datasets.base import Frame, StereoDataset, sorted_stems
+from revlight.data.datasets.base import Frame, StereoDataset, existing, sorted_stems
 
 
 class DrivingStereo(StereoDataset):
@@ -29,6 +29,5 @@ class DrivingStereo(StereoDataset):
             for left in sorted_stems(folder):
                 right = self.root / f"{self.split}-right-image" / relative / left.name
                 gt = self.root / f"{self.split}-disparity-map" / relative / f"{left.stem}.png"
-                frames.append(Frame(id=left.stem, left=left, right=right,
-                                    gt=gt if gt.is_file() else None))
+                frames.append(Frame(id=left.stem, left=left, right=right, gt=existing(gt)))
         return frames

@@ -4,11 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from revlight.data.datasets.base import Frame, StereoDataset, sorted_stems
-
-
-def _optional(path: Path) -> Path | None:
-    return path if path.is_file() else None
+from revlight.data.datasets.base import Frame, StereoDataset, existing, sorted_stems
 
 
 class KITTI2015(StereoDataset):
@@ -25,7 +21,7 @@ class KITTI2015(StereoDataset):
     gt_dir, noc_dir, obj_dir = "disp_occ_0", "disp_noc_0", "obj_map"
 
     def calib_file(self, base: Path, stem: str) -> Path | None:
-        return _optional(base / "calib_cam_to_cam" / f"{stem.split('_')[0]}.txt")
+        return existing(base / "calib_cam_to_cam" / f"{stem.split('_')[0]}.txt")
 
     def list_frames(self) -> list[Frame]:
         base = self.root / self.split
@@ -38,10 +34,10 @@ class KITTI2015(StereoDataset):
                 id=left.stem,
                 left=left,
                 right=base / self.right_dir / name,  # a missing right image fails on load
-                gt=_optional(base / self.gt_dir / name),
-                gt_noc=_optional(base / self.noc_dir / name),
-                obj=_optional(base / self.obj_dir / name) if self.obj_dir else None,
-                lidar=_optional(base / "lidar_0" / name),
+                gt=existing(base / self.gt_dir / name),
+                gt_noc=existing(base / self.noc_dir / name),
+                obj=existing(base / self.obj_dir / name) if self.obj_dir else None,
+                lidar=existing(base / "lidar_0" / name),
                 calib=self.calib_file(base, left.stem),
             ))
         return frames
@@ -56,7 +52,7 @@ class KITTI2012(KITTI2015):
     gt_dir, noc_dir, obj_dir = "disp_occ", "disp_noc", None
 
     def calib_file(self, base: Path, stem: str) -> Path | None:
-        return _optional(base / "calib" / f"{stem.split('_')[0]}.txt")
+        return existing(base / "calib" / f"{stem.split('_')[0]}.txt")
 
 
 class Synth(KITTI2015):
@@ -98,4 +94,4 @@ class Synth(KITTI2015):
             ensure_synth(self.root, **self.params)
 
     def calib_file(self, base: Path, stem: str) -> Path | None:
-        return _optional(base / "calib" / f"{stem}.txt")
+        return existing(base / "calib" / f"{stem}.txt")

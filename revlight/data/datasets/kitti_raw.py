@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from revlight.data import io
-from revlight.data.datasets.base import Frame, StereoDataset, sorted_stems
+from revlight.data.datasets.base import Frame, StereoDataset, existing, sorted_stems
 from revlight.data.io import DataError
 
 log = logging.getLogger("revlight")
@@ -57,7 +57,7 @@ class KITTIRaw(StereoDataset):
             id=f"{folder.name}_{name}",
             left=folder / "image_02" / "data" / f"{name}.png",
             right=folder / "image_03" / "data" / f"{name}.png",
-            velodyne=velodyne if velodyne.is_file() else None,
+            velodyne=existing(velodyne),
             calib=(date / "calib_cam_to_cam.txt", date / "calib_velo_to_cam.txt"),
         )
 

@@ -4,11 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from revlight.data.datasets.base import Frame, StereoDataset
-
-
-def _optional(path: Path) -> Path | None:
-    return path if path.is_file() else None
+from revlight.data.datasets.base import Frame, StereoDataset, existing
 
 
 class Middlebury(StereoDataset):
@@ -36,9 +32,9 @@ class Middlebury(StereoDataset):
                 id=scene.name,
                 left=scene / "im0.png",
                 right=scene / "im1.png",
-                gt=_optional(gt / "disp0GT.pfm"),
-                noc_mask=_optional(gt / "mask0nocc.png"),
-                calib=_optional(scene / "calib.txt"),
+                gt=existing(gt / "disp0GT.pfm"),
+                noc_mask=existing(gt / "mask0nocc.png"),
+                calib=existing(scene / "calib.txt"),
             ))
         return frames
 
