@@ -1,10 +1,12 @@
-"""Where BM/W's kept pixels go wrong on synthetic scenes, with and without sensor noise.
+"""Where BM/W's kept pixels go wrong on synthetic scenes: textures, sensor noise, sky.
 
 For frames of the synthetic scene generator (seeds 100.., 384 x 128, max disparity 64),
-prints per setting: raw BM's share of non-occluded pixels off by more than 1 px, BM/W's
-density, the share of its pixels off by more than 1 px, the ratio of the two error shares
-(the target asks for at least 20), and how many of BM/W's wrong pixels are far (true
-disparity under 3 px) or sky.
+prints per setting (the dataset's mixed textures or rich texture on every surface; with or
+without sensor noise) and per region (all non-occluded pixels, or those pixels without the
+sky, which real benchmarks' ground truth never covers): raw BM's share of pixels off by more
+than 1 px, BM/W's density, the share of its pixels off by more than 1 px, the ratio of the two
+error shares (the target asks for at least 20), and how many of BM/W's wrong pixels are far
+(true disparity under 3 px) or sky.
 
     python benchmarks/wild_errors.py --frames 10
 """
@@ -16,7 +18,7 @@ import argparse
 import torch
 
 
-def measure(frames: int, photometric: bool) -> dict[str, float]:
+def measure(frames: int, photometric: bool, textures: str, with_sky: bool) -> dict[str, float]:
     import revlight
     from revlight.data.synth import render_frame
 
@@ -24,17 +26,18 @@ def measure(frames: int, photometric: bool) -> dict[str, float]:
     wild = revlight.build("filter", "wild")
     raw = raw_bad = kept = kept_bad = far = sky = 0
     for seed in range(100, 100 + frames):
-        f = render_frame(seed, photometric=photometric)
+        f = render_frame(seed, photometric=photometric, textures=textures)
         # As stored in the dataset: 8-bit images.
         view = lambda a: (torch.from_numpy(a).permute(2, 0, 1)[None] * 255).round() / 255  # noqa: E731
         left, right = view(f["left"]), view(f["right"])
         gt = torch.from_numpy(f["disp_noc"])[None, None]
         surface = torch.from_numpy(f["surface"])[None, None]
+        region = (gt > 0) & ((surface > 0) | with_sky)
         matching = matcher(left, right)
-        mask = wild(matching, left, right, matcher) & (gt > 0)
+        mask = wild(matching, left, right, matcher) & region
         wrong = (matching.disparity - gt).abs() > 1
-        raw += int((gt > 0).sum())
-        raw_bad += int((wrong & (gt > 0)).sum())
+        raw += int(region.sum())
+        raw_bad += int((wrong & region).sum())
         kept += int(mask.sum())
         kept_bad += int((wrong & mask).sum())
         far += int((wrong & mask & (gt < 3)).sum())
@@ -51,14 +54,17 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--frames", type=int, default=10)
     args = parser.parse_args()
-    print("| images | raw BM > 1 px % | BM/W density % | BM/W > 1 px % | ratio | "
+    print("| textures | images | pixels | raw BM > 1 px % | BM/W density % | BM/W > 1 px % | ratio | "
           "wrong ones far (< 3 px) % | wrong ones on sky % |")
-    print("|:--|--:|--:|--:|--:|--:|--:|")
-    for photometric in (True, False):
-        r = measure(args.frames, photometric)
-        name = "with sensor noise" if photometric else "noise-free"
-        print(f"| {name} | {r['raw_bad']:.1f} | {r['density']:.1f} | {r['kept_bad']:.2f} | "
-              f"{r['ratio']:.1f} | {r['far']:.0f} | {r['sky']:.0f} |")
+    print("|:--|:--|:--|--:|--:|--:|--:|--:|--:|")
+    for textures in ("mixed", "rich"):
+        for photometric in (True, False):
+            for with_sky in (True, False):
+                r = measure(args.frames, photometric, textures, with_sky)
+                name = "with sensor noise" if photometric else "noise-free"
+                region = "all" if with_sky else "without sky"
+                print(f"| {textures} | {name} | {region} | {r['raw_bad']:.1f} | {r['density']:.1f} | "
+                      f"{r['kept_bad']:.2f} | {r['ratio']:.1f} | {r['far']:.0f} | {r['sky']:.0f} |", flush=True)
 
 
 if __name__ == "__main__":

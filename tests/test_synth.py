@@ -80,6 +80,20 @@ def test_photometric_switch_changes_only_the_images():
     assert 0.005 < diff.mean() < 0.15
 
 
+def test_rich_textures_keep_the_geometry_and_texture_every_surface():
+    mixed, rich = render_frame(5, H, W), render_frame(5, H, W, textures="rich")
+    for key in ("disp_occ", "disp_noc", "obj_map", "surface"):
+        assert np.array_equal(mixed[key], rich[key]), key
+    assert not np.array_equal(mixed["left"], rich["left"])
+    scene = synth._sample_scene(np.random.default_rng(5), H, W, 100.0, 0.54)
+    synth._retexture(scene, np.random.default_rng(6))
+    specs = scene.wall["tex"] + [scene.ground["asphalt"]] + [p.tex for p in scene.objects]
+    assert {s["kind"] for s in specs} == {"noise"}
+    assert all(getattr(p, "band", None) is None for p in scene.objects)
+    with pytest.raises(ValueError, match="textures"):
+        render_frame(0, H, W, textures="smooth")
+
+
 def test_bad_arguments():
     with pytest.raises(ValueError):
         render_frame(0, 0, W)

@@ -690,6 +690,21 @@ def _sample_objects(rng: np.random.Generator, scene: _Scene) -> list:
     return prims
 
 
+def _retexture(scene: _Scene, rng: np.random.Generator) -> None:
+    """Give every surface of ``scene`` but the sky a rich noise texture (in place)."""
+    scene.wall["tex"] = [_texture_spec(rng, "noise", scale=float(rng.uniform(3.0, 6.0))) for _ in scene.wall["tex"]]
+    ground = scene.ground
+    asphalt = _texture_spec(rng, "noise")
+    asphalt["c0"], asphalt["c1"] = ground["asphalt"]["c0"], ground["asphalt"]["c1"]
+    ground["asphalt"] = asphalt
+    if ground["sidewalk"] is not None:
+        ground["sidewalk"] = _texture_spec(rng, "noise", 0.8)
+    for prim in scene.objects:
+        prim.tex = _texture_spec(rng, "noise", 0.5)
+        if getattr(prim, "band", None) is not None:
+            prim.band = None
+
+
 def _object_texture(rng: np.random.Generator, weights: tuple[float, ...], scale: float = 1.0) -> dict:
     kinds = ("noise", "uniform", "stripes", "checker", "grid")
     p = np.asarray(weights) / np.sum(weights)
@@ -833,7 +848,7 @@ def _lidar(scene: _Scene, rng: np.random.Generator) -> np.ndarray:
 
 def render_frame(seed: int, height: int = 128, width: int = 384, focal: float | None = None,
                  baseline: float = DEFAULT_BASELINE, *, photometric: bool = True,
-                 supersample: int = 2) -> dict[str, Any]:
+                 supersample: int = 2, textures: str = "mixed") -> dict[str, Any]:
     """Render one synthetic stereo frame with exact ground truth.
 
     Args:
@@ -845,6 +860,10 @@ def render_frame(seed: int, height: int = 128, width: int = 384, focal: float | 
             noise (sigma U(0.001, 0.004)); False gives the clean renderings of the same scene.
         supersample: pixels at object outlines and face edges are rendered from
             supersample x supersample subsamples, area-averaged (anti-aliasing).
+        textures: ``"mixed"`` (the dataset's: rich, nearly uniform and repetitive textures)
+            or ``"rich"``: the same geometry with multi-octave noise on every surface but the
+            sky, and no window bands (a textured scene, for measuring matchers where texture
+            is not what fails them).
 
     Returns:
         A dict of numpy arrays:
@@ -869,6 +888,10 @@ def render_frame(seed: int, height: int = 128, width: int = 384, focal: float | 
         raise ValueError(f"focal and baseline must be positive, got {focal}, {baseline}")
     scene_seq, lidar_seq, photo_seq = np.random.SeedSequence(seed).spawn(3)
     scene = _sample_scene(np.random.default_rng(scene_seq), height, width, focal, baseline)
+    if textures == "rich":
+        _retexture(scene, np.random.default_rng(scene_seq.spawn(1)[0]))
+    elif textures != "mixed":
+        raise ValueError(f"textures must be 'mixed' or 'rich', got {textures!r}")
     left_origin = np.zeros(3)
     right_origin = np.array([baseline, 0.0, 0.0])  # rotation about x keeps the x axis
 
