@@ -5,8 +5,8 @@ defaults:
   - data: synth       # dataset: the embedded synthetic one unless data=kitti2015, ...
   - matcher: bm       # traditional stereo matcher: bm (census block matching), sgm, opencv_sgbm, ...
   - filter: wild      # confidence filter of the matcher's disparities: wild (BM/W), lrc (SGM/L), none
-  - completion: null  # monocular completion network
-  - consensus: null   # consensus distillation settings
+  - completion: monoresmatch  # monocular completion network (MCN)
+  - consensus: arc    # consensus distillation: arc (the paper's), rc, ac, r, plain (Table 1 rows)
   - backbone: null    # deep stereo network
   - proxy: traditional  # proxy source: traditional (matcher + filter), lidar, gt, ...
   - loss: null        # training loss

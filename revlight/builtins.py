@@ -5,6 +5,12 @@ Add a built-in by writing its module and one line below, plus its config in ``co
 """
 
 BUILTINS: dict[str, dict[str, str]] = {
+    "completion": {
+        "monoresmatch": "revlight.completion.monoresmatch:MonoResMatch",
+    },
+    "consensus": {
+        "mean_variance": "revlight.consensus:Consensus",
+    },
     "dataset": {
         "drivingstereo": "revlight.data.datasets.drivingstereo:DrivingStereo",
         "eth3d": "revlight.data.datasets.middlebury:ETH3D",
@@ -31,9 +37,11 @@ BUILTINS: dict[str, dict[str, str]] = {
     },
     "task": {
         "check_data": "revlight.tasks.check_data:check_data",
+        "distill": "revlight.tasks.distill:distill",
         "evaluate": "revlight.tasks.evaluate:evaluate",
         "list": "revlight.tasks.list:list_components",
         "proxies": "revlight.tasks.proxies:proxies",
         "synth": "revlight.tasks.synth:synth",
+        "train_mcn": "revlight.tasks.train_mcn:train_mcn",
     },
 }

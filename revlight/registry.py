@@ -129,6 +129,13 @@ CONTRACTS: dict[str, Contract] = {
         _is_instance_of("torch.nn:Module"),
         "a torch.nn.Module",
     ),
+    "consensus": Contract(
+        "consensus(model, image 1 x 3 x H x W, proxy 1 x 1 x H x W) -> (proxy, variance), each"
+        " 1 x 1 x H x W: the distilled proxy (0 = invalid) and the per-pixel variance of the"
+        " model's inferences; model(image, sparse) -> list of disparities, finest last.",
+        callable,
+        "a callable",
+    ),
     "backbone": Contract(
         "nn.Module; forward(left, right) -> list of disparities B x 1 x H x W at full"
         " resolution, coarse to fine in training mode, the finest alone in eval mode.",

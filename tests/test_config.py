@@ -14,7 +14,7 @@ from revlight.loggers import build_logger
 from revlight.registry import KINDS, check_arguments, registry
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
-NOT_KINDS = {"trainer", "logger", "experiment", "consensus", "data"}
+NOT_KINDS = {"trainer", "logger", "experiment", "data"}
 
 
 def config_options() -> list[tuple[str, str]]:

@@ -156,8 +156,8 @@ def test_build_logs_name_and_provider(reg, caplog):
 
 
 def test_global_api_kinds_and_builtins():
-    for kind in ("matcher", "filter", "completion", "backbone", "proxy", "dataset", "loss",
-                 "task"):
+    for kind in ("matcher", "filter", "completion", "consensus", "backbone", "proxy", "dataset",
+                 "loss", "task"):
         assert kind in revlight.KINDS
         assert isinstance(revlight.available(kind), list)
     assert "list" in revlight.available("task")

@@ -9,6 +9,9 @@ The two flip rules of the paper:
   the mirrored right-view ones (``proxy`` <- mirror(``proxy_right``)), so a sample is flipped
   only when each of its left-view labels has a right-view counterpart; ground truth, object
   maps and LiDAR (left view only) are emptied in flipped samples.
+
+With a flip rule, ``meta["mirrored"]`` says whether a sample was mirrored without a swap (a
+``mono`` flip): its right camera then sits on the left, and left x matches right x + d.
 """
 
 from __future__ import annotations
@@ -63,8 +66,13 @@ class Augment:
         sample = dict(sample)
         if self.crop is not None:
             sample = random_crop(sample, self.crop, self.generator)
-        if self.flip != "none" and self._uniform(0, 1).item() < self.flip_p:
-            sample = flip_mono(sample) if self.flip == "mono" else flip_stereo(sample)
+        if self.flip != "none":
+            flipped = self._uniform(0, 1).item() < self.flip_p
+            if flipped:
+                sample = flip_mono(sample) if self.flip == "mono" else flip_stereo(sample)
+            # A mirrored pair that keeps its views has the right camera on the left: its
+            # matches lie at x + d, which image-reconstruction losses must know.
+            sample["meta"] = {**sample["meta"], "mirrored": flipped and self.flip == "mono"}
         if self.colour_p > 0 and self._uniform(0, 1).item() < self.colour_p:
             sample = self.colour(sample)
         return sample

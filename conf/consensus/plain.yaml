@@ -1,0 +1,12 @@
+# MCN-* (Table 1): one inference from all the proxies, MCN trained without random sampling.
+name: mean_variance  # registered consensus: mean and variance of n inferences
+n: 1              # MCN inferences per frame
+gamma: null          # variance threshold, px^2 (null: keep the mean everywhere, no C)
+p: 0.05            # input-point probability with R (1/20 for BM/W; 1/200 for SGM/L proxies)
+random_sampling: false  # R: a fresh random subset of the proxies per inference (false: all of them)
+augment: false        # A: colour changes and random flips per inference
+flip_p: 0.5        # probability of a flip of one inference under A
+balanced_flip: false  # under A, mirror every other inference (the authors' code) instead of drawing
+colour_p: 0.5      # probability of a colour change of one inference under A
+batch: 10          # inferences run together (memory grows with it)
+multiple: 64       # inputs are padded to a multiple of this (monoResMatch: 64)

@@ -1,0 +1,18 @@
+# Train the monocular completion network on proxies=DIR (the sparse D' of task=proxies).
+# Its length is the trainer's: trainer.max_steps=..., trainer.max_epochs=...
+name: train_mcn      # registered task
+p: 0.001             # probability of each proxy point being an input point per step (the paper: 1/1000)
+random_sampling: ${oc.select:consensus.random_sampling,true}  # R: false feeds all the proxies (MCN without R)
+flip_p: 0.25         # probability of mirroring a pair without swapping the views
+batch_size: null     # training batch (null: data.loader.batch_size)
+crop: null           # training crop [height, width], multiples of 64 (null: data.loader.crop)
+lr: 1.0e-4           # Adam's learning rate (the authors' code)
+lr_milestones: [0.6, 0.8]  # the rate is multiplied by lr_factor at these shares of the run
+lr_factor: 0.5       # halved at each milestone
+photo_weight: 1.0    # weight of image reconstruction (0: proxies only)
+smooth_weight: 0.01  # weight of edge-aware smoothness
+val_frames: 8        # training frames whose MCN accuracy is validated against ground truth (0: none)
+val_p: ${oc.select:consensus.p,0.05}  # input-point probability of the validation inference
+checkpoint_every: 100  # steps between checkpoints (checkpoints/last.ckpt)
+resume: true         # continue from checkpoints/last.ckpt when it exists
+num_workers: null    # loader processes (null: data.loader.num_workers)

@@ -1,0 +1,182 @@
+"""Training the monocular completion network (MCN) on sparse proxies: ``task=train_mcn``.
+
+Each step draws the input points D'' from the proxies D' (each kept with probability ``p``;
+without random sampling all of D' is the input) and supervises every output scale with all
+of D', as the paper does. The losses follow the authors' code, all scales weight 1:
+
+- proxy: berHu over the valid D' pixels, ``c = 0.2 max |error|`` over the batch;
+- image reconstruction (``photo_weight``): ``0.85 (1 - SSIM) / 2 + 0.15 L1`` of the left image
+  from the right one warped by the left disparity and, for networks that predict the right
+  view's disparity too (``forward_with_right``), of the right image from the left one;
+- edge-aware smoothness of the mean-normalised disparity (``smooth_weight``, 0.01).
+
+Adam (``lr`` 1e-4 as in the code) with the rate multiplied by ``lr_factor`` (0.5: halved) at
+each of ``lr_milestones``, fractions of the run's total steps (the code halves at chosen
+steps; fractions carry over to any schedule length). Validation runs one inference per frame
+(input points drawn with ``val_p``) and reports its accuracy against the ground truth.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import lightning as L
+import torch
+from torch import Tensor
+
+from revlight.consensus import pad_to_multiple, sample_points
+from revlight.losses import berhu, edge_aware_smoothness, photometric
+from revlight.registry import build_from_config
+
+#: Validation metrics logged (region / metric).
+VAL_KEYS = ("d1", "epe", "bad1", "density")
+
+
+class MCNModule(L.LightningModule):
+    """The completion network and its training.
+
+    Args:
+        completion: the completion config, ``{"name": ..., **arguments}`` (names and numbers
+            only, so checkpoints reload).
+        p: probability of each proxy point being an input point (the paper: 1/1000).
+        random_sampling: R; False feeds all of D' as input.
+        lr, lr_milestones, lr_factor: Adam's rate and its step schedule.
+        photo_weight, smooth_weight: weights of reconstruction and smoothness.
+        berhu_c: berHu's ``c`` as a share of the batch's largest error.
+        val_p: input-point probability of the validation inference.
+        multiple: validation frames are padded to a multiple of this.
+    """
+
+    def __init__(
+        self,
+        completion: dict[str, Any],
+        p: float = 0.001,
+        random_sampling: bool = True,
+        lr: float = 1e-4,
+        lr_milestones: tuple[float, ...] = (0.6, 0.8),
+        lr_factor: float = 0.5,
+        photo_weight: float = 1.0,
+        smooth_weight: float = 0.01,
+        berhu_c: float = 0.2,
+        val_p: float = 0.05,
+        multiple: int = 64,
+    ) -> None:
+        super().__init__()
+        if not 0.0 < p <= 1.0:
+            raise ValueError(f"p must be in (0, 1], got {p}")
+        self.save_hyperparameters()
+        self.net = build_from_config("completion", dict(completion))
+        from revlight.metrics import RegionMetrics
+
+        self.val_metrics = RegionMetrics()
+
+    def forward(self, image: Tensor, sparse: Tensor) -> list[Tensor]:
+        return self.net(image, sparse)
+
+    def inputs(self, proxy: Tensor) -> Tensor:
+        """The input points of one step: a random subset of ``proxy`` (R) or all of it."""
+        return sample_points(proxy, self.hparams.p) if self.hparams.random_sampling else proxy
+
+    def losses(self, batch: dict[str, Any]) -> dict[str, Tensor]:
+        """The loss terms of one training batch (``loss`` is their weighted sum)."""
+        hp = self.hparams
+        left, right, proxy = batch["left"], batch["right"], batch["proxy"]
+        sparse = self.inputs(proxy)
+        with_right = hp.photo_weight > 0 and hasattr(self.net, "forward_with_right")
+        if with_right:
+            outputs, outputs_right = self.net.forward_with_right(left, sparse)
+        else:
+            outputs, outputs_right = self.net(left, sparse), []
+        mirrored = batch["meta"].get("mirrored") if isinstance(batch.get("meta"), dict) else None
+        if mirrored is None:
+            mirrored = torch.zeros(left.shape[0], dtype=torch.bool)
+        mirrored = torch.as_tensor(mirrored, device=left.device).bool()
+        # left x matches right x - d, or x + d in a mirrored pair
+        sign = torch.where(mirrored, 1.0, -1.0).to(left)
+        proxy_loss = sum(berhu(o, proxy, c_ratio=hp.berhu_c) for o in outputs)
+        zero = proxy_loss * 0.0
+        photo = smooth = zero
+        if hp.photo_weight > 0:
+            photo = sum(photometric(left, right, o, sign) for o in outputs)
+            photo = photo + sum(photometric(right, left, o, -sign) for o in outputs_right)
+        if hp.smooth_weight > 0:
+            smooth = sum(edge_aware_smoothness(o, left) for o in outputs)
+            smooth = smooth + sum(edge_aware_smoothness(o, right) for o in outputs_right)
+        loss = proxy_loss + hp.photo_weight * photo + hp.smooth_weight * smooth
+        return {"loss": loss, "proxy": proxy_loss, "photo": photo, "smooth": smooth,
+                "points": (sparse > 0).float().mean()}
+
+    def training_step(self, batch: dict[str, Any], batch_idx: int) -> Tensor:
+        terms = self.losses(batch)
+        b = batch["left"].shape[0]
+        self.log("train/loss", terms["loss"], prog_bar=True, batch_size=b)
+        for key in ("proxy", "photo", "smooth"):
+            self.log(f"train/{key}", terms[key], batch_size=b)
+        return terms["loss"]
+
+    @torch.no_grad()
+    def predict_once(self, image: Tensor, proxy: Tensor, p: float | None = None) -> Tensor:
+        """One inference, padded to the network's multiple and cropped back: B x 1 x H x W.
+
+        Input points are drawn with probability ``p`` (default ``val_p``) under R, else all
+        of ``proxy``.
+        """
+        p = self.hparams.val_p if p is None else p
+        sparse = sample_points(proxy, p) if self.hparams.random_sampling else proxy
+        padded, sparse, (h, w) = pad_to_multiple(image, sparse, self.hparams.multiple)
+        return self.net(padded, sparse)[-1][..., :h, :w]
+
+    def validation_step(self, batch: dict[str, Any], batch_idx: int) -> None:
+        if "gt" not in batch or "proxy" not in batch:
+            return
+        pred = self.predict_once(batch["left"], batch["proxy"])
+        self.val_metrics.update(pred, batch["gt"], gt_noc=batch.get("gt_noc"))
+
+    def on_validation_epoch_end(self) -> None:
+        try:
+            results = self.val_metrics.compute()
+        except (ValueError, RuntimeError):  # nothing was validated
+            return
+        finally:
+            self.val_metrics.reset()
+        for region, values in results.items():
+            for key in VAL_KEYS:
+                if key in values:
+                    self.log(f"val/{region}_{key}", float(values[key]), sync_dist=False)
+
+    def configure_optimizers(self) -> Any:
+        hp = self.hparams
+        optimizer = torch.optim.Adam(self.net.parameters(), lr=hp.lr, betas=(0.9, 0.999))
+        total = max(int(self.trainer.estimated_stepping_batches), 1)
+        milestones = sorted({max(1, int(round(f * total))) for f in hp.lr_milestones})
+        scheduler = torch.optim.lr_scheduler.MultiStepLR(optimizer, milestones, gamma=hp.lr_factor)
+        return {"optimizer": optimizer, "lr_scheduler": {"scheduler": scheduler, "interval": "step"}}
+
+
+def load_completion(path: str | Path, map_location: str | torch.device = "cpu") -> torch.nn.Module:
+    """The completion network of a ``task=train_mcn`` checkpoint, in eval mode.
+
+    Raises:
+        DataError: a missing or unreadable file, or one that is not an MCN checkpoint.
+    """
+    from revlight.data.io import DataError
+
+    path = Path(path)
+    if not path.is_file():
+        raise DataError(path, "checkpoint not found")
+    try:
+        ckpt = torch.load(path, map_location=map_location, weights_only=True)
+    except Exception as exc:  # noqa: BLE001 - any unreadable file is reported the same way
+        raise DataError(path, f"not a readable checkpoint ({exc.__class__.__name__}: {exc})") from exc
+    hparams = ckpt.get("hyper_parameters") if isinstance(ckpt, dict) else None
+    if not hparams or "completion" not in hparams:
+        raise DataError(path, "not a train_mcn checkpoint (no completion network settings)")
+    net = build_from_config("completion", dict(hparams["completion"]))
+    state = {k[len("net."):]: v for k, v in ckpt["state_dict"].items() if k.startswith("net.")}
+    missing, unexpected = net.load_state_dict(state, strict=False)
+    if missing or unexpected:
+        raise DataError(path, f"weights do not fit {hparams['completion'].get('name')}: missing "
+                              f"{missing[:5]}, unexpected {unexpected[:5]}")
+    net.hparams_from_checkpoint = dict(hparams)  # p, random_sampling of its training
+    return net.eval()

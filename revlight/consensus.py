@@ -1,0 +1,205 @@
+"""Consensus distillation: many MCN inferences per frame, their mean where they agree.
+
+For one frame the completion network runs ``n`` times, each inference with
+
+- R (``random_sampling``): its own random subset D''_i of the sparse proxies D' (each point
+  kept with probability ``p``); without R every inference gets all of D';
+- A (``augment``): its own colour change of the image and, with probability ``flip_p``, a
+  horizontal flip of image and input points, the output flipped back;
+
+and the per-pixel mean and population variance of the ``n`` predictions are accumulated on
+the fly (a batch of inferences at a time, nothing per hypothesis kept). C: the proxy is the
+mean where the variance is below ``gamma`` (px^2) and invalid elsewhere; ``gamma = None``
+keeps the mean everywhere. One inference with neither R nor A is the plain MCN.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import torch
+import torch.nn.functional as F
+from torch import Tensor
+
+__all__ = ["Consensus", "StreamingMoments", "colour_jitter", "pad_to_multiple", "sample_points"]
+
+
+def sample_points(proxy: Tensor, p: float, generator: torch.Generator | None = None) -> Tensor:
+    """Keep each valid proxy pixel independently with probability ``p``; the rest become 0.
+
+    Args:
+        proxy: B x 1 x H x W disparity, 0 = none.
+        p: keep probability in [0, 1].
+        generator: a generator on ``proxy``'s device (default: torch's global one).
+
+    Returns:
+        B x 1 x H x W: the kept points, 0 elsewhere.
+    """
+    if not 0.0 <= p <= 1.0:
+        raise ValueError(f"sampling probability must be in [0, 1], got {p}")
+    keep = torch.rand(proxy.shape, generator=generator, device=proxy.device) < p
+    return torch.where(keep & (proxy > 0), proxy, torch.zeros_like(proxy))
+
+
+class StreamingMoments:
+    """Per-pixel mean and population variance of a stream of maps, a batch at a time.
+
+    Batches are merged with Chan et al.'s pairwise update (numerically stable, and exact
+    whatever the batch sizes), so ``n`` maps never need to be held at once.
+    """
+
+    def __init__(self) -> None:
+        self.count = 0
+        self.mean: Tensor | None = None
+        self._m2: Tensor | None = None
+
+    def update(self, maps: Tensor) -> None:
+        """Add ``maps`` (K x ...): K more samples of the per-pixel distribution."""
+        k = maps.shape[0]
+        if k == 0:
+            return
+        maps = maps.double()
+        batch_mean = maps.mean(0)
+        batch_m2 = ((maps - batch_mean) ** 2).sum(0)
+        if self.count == 0:
+            self.mean, self._m2, self.count = batch_mean, batch_m2, k
+            return
+        total = self.count + k
+        delta = batch_mean - self.mean
+        self.mean = self.mean + delta * (k / total)
+        self._m2 = self._m2 + batch_m2 + delta * delta * (self.count * k / total)
+        self.count = total
+
+    @property
+    def variance(self) -> Tensor:
+        """Population variance (divided by the number of samples)."""
+        if self.count == 0:
+            raise ValueError("no samples yet")
+        return self._m2 / self.count
+
+
+def colour_jitter(images: Tensor, p: float, gamma: tuple[float, float] = (0.8, 1.2),
+                  brightness: tuple[float, float] = (0.5, 2.0),
+                  gains: tuple[float, float] = (0.8, 1.2),
+                  generator: torch.Generator | None = None) -> Tensor:
+    """Independent colour changes of each image of a batch (B x 3 x H x W in [0, 1]).
+
+    Each image is changed with probability ``p``: a gamma, a brightness factor and
+    per-channel gains drawn uniformly from the ranges (the training augmentation's).
+    """
+    b, dev = images.shape[0], images.device
+
+    def uniform(lo: float, hi: float, *shape: int) -> Tensor:
+        return torch.rand((b, *shape), generator=generator, device=dev) * (hi - lo) + lo
+
+    on = (torch.rand(b, generator=generator, device=dev) < p).view(b, 1, 1, 1)
+    g = uniform(*gamma, 1, 1, 1)
+    k = uniform(*brightness, 1, 1, 1) * uniform(*gains, 3, 1, 1)
+    changed = (images.clamp(0, 1) ** g * k).clamp(0, 1)
+    return torch.where(on, changed, images)
+
+
+def pad_to_multiple(image: Tensor, sparse: Tensor, multiple: int) -> tuple[Tensor, Tensor, tuple[int, int]]:
+    """Pad on the bottom and right to a multiple of ``multiple``: the image by edge
+    replication, the sparse points with zeros (no point). Returns both and the original size."""
+    h, w = image.shape[-2:]
+    ph, pw = (-h) % multiple, (-w) % multiple
+    if ph or pw:
+        image = F.pad(image, (0, pw, 0, ph), mode="replicate")
+        sparse = F.pad(sparse, (0, pw, 0, ph))
+    return image, sparse, (h, w)
+
+
+@dataclass
+class Consensus:
+    """The consensus of ``n`` MCN inferences per frame (see the module docstring).
+
+    Args:
+        n: inferences per frame (50 in the paper).
+        gamma: variance threshold in px^2 (3); None keeps the mean everywhere (no C).
+        p: input-point probability with R (1/20 for BM/W, 1/200 for SGM/L proxies).
+        random_sampling: R, a fresh random subset per inference (False: all points).
+        augment: A, colour changes and random flips per inference.
+        flip_p: probability of a flip of one inference under A.
+        balanced_flip: under A, mirror exactly every other inference instead of drawing
+            each flip (the authors' code: 25 draws on the image and 25 on its mirror).
+        colour_p: probability of a colour change of one inference under A.
+        batch: inferences run together (memory grows with it).
+        multiple: inputs are padded to a multiple of this (the network's need).
+    """
+
+    n: int = 50
+    gamma: float | None = 3.0
+    p: float = 0.05
+    random_sampling: bool = True
+    augment: bool = True
+    flip_p: float = 0.5
+    balanced_flip: bool = False
+    colour_p: float = 0.5
+    batch: int = 10
+    multiple: int = 64
+
+    def __post_init__(self) -> None:
+        if self.n < 1 or self.batch < 1:
+            raise ValueError(f"n and batch must be at least 1, got n={self.n}, batch={self.batch}")
+        if self.gamma is not None and not self.gamma > 0:
+            raise ValueError(f"gamma must be positive or None, got {self.gamma}")
+        if self.gamma is not None and math.isinf(self.gamma):
+            self.gamma = None
+        if not 0.0 <= self.p <= 1.0:
+            raise ValueError(f"p must be in [0, 1], got {self.p}")
+
+    @torch.no_grad()
+    def moments(self, model: Callable[[Tensor, Tensor], list[Tensor]], image: Tensor,
+                proxy: Tensor, generator: torch.Generator | None = None) -> tuple[Tensor, Tensor]:
+        """Mean and population variance of the ``n`` inferences on one frame.
+
+        Args:
+            model: the completion network, ``model(image, sparse) -> list`` (finest last).
+            image: 1 x 3 x H x W in [0, 1].
+            proxy: 1 x 1 x H x W sparse proxies D', 0 = none.
+
+        Returns:
+            ``(mean, variance)``, each 1 x 1 x H x W float32.
+        """
+        if image.shape[0] != 1 or proxy.shape[0] != 1:
+            raise ValueError(f"one frame at a time, got batches of {image.shape[0]} and {proxy.shape[0]}")
+        image, proxy, (h, w) = pad_to_multiple(image, proxy, self.multiple)
+        stats = StreamingMoments()
+        done = 0
+        while done < self.n:
+            k = min(self.batch, self.n - done)
+            images = image.expand(k, -1, -1, -1)
+            points = proxy.expand(k, -1, -1, -1)
+            if self.random_sampling:
+                points = sample_points(points, self.p, generator)
+            flips = torch.zeros(k, dtype=torch.bool, device=image.device)
+            if self.augment:
+                images = colour_jitter(images, self.colour_p, generator=generator)
+                if self.balanced_flip:
+                    flips = (torch.arange(done, done + k, device=image.device) % 2) == 1
+                else:
+                    flips = torch.rand(k, generator=generator, device=image.device) < self.flip_p
+                fl = flips.view(k, 1, 1, 1)
+                images = torch.where(fl, images.flip(-1), images)
+                points = torch.where(fl, points.flip(-1), points)
+            out = model(images.contiguous(), points.contiguous())[-1]
+            out = torch.where(flips.view(k, 1, 1, 1), out.flip(-1), out)
+            stats.update(out[:, :, :h, :w].float())
+            done += k
+        return stats.mean[None].float(), stats.variance[None].float()
+
+    def select(self, mean: Tensor, variance: Tensor) -> Tensor:
+        """The proxy: ``mean`` where ``variance < gamma`` (everywhere without C), 0 elsewhere."""
+        keep = torch.isfinite(mean) & (mean > 0)
+        if self.gamma is not None:
+            keep &= variance < self.gamma
+        return torch.where(keep, mean, torch.zeros_like(mean))
+
+    def __call__(self, model: Callable[[Tensor, Tensor], list[Tensor]], image: Tensor,
+                 proxy: Tensor, generator: torch.Generator | None = None) -> tuple[Tensor, Tensor]:
+        """``(proxy, variance)`` of one frame: the selected mean and the variance map."""
+        mean, variance = self.moments(model, image, proxy, generator)
+        return self.select(mean, variance), variance

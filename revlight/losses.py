@@ -1,0 +1,153 @@
+"""Training losses: proxy regression (berHu, smooth L1), image reconstruction, smoothness.
+
+Conventions: disparities are ``B x 1 x H x W`` in pixels of the left view, images
+``B x 3 x H x W`` in [0, 1]; a target pixel is valid where it is ``> 0`` and finite. Every
+loss returns a scalar that is 0 (and still part of the graph, so ``backward`` works) when no
+pixel is valid: a frame without proxies gives no gradient and no NaN.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import torch
+import torch.nn.functional as F
+from torch import Tensor
+
+__all__ = ["berhu", "edge_aware_smoothness", "photometric", "reconstruction_error", "ssim",
+           "warp_horizontal", "weighted_smooth_l1"]
+
+
+def _valid(target: Tensor) -> Tensor:
+    return torch.isfinite(target) & (target > 0)
+
+
+def _zero(pred: Tensor) -> Tensor:
+    # A zero that keeps the graph: backward works and gives zero gradients.
+    return pred.sum() * 0.0
+
+
+def berhu(pred: Tensor, target: Tensor, valid: Tensor | None = None, c_ratio: float = 0.2) -> Tensor:
+    """The reverse Huber loss over valid pixels, with ``c = c_ratio * max |error|`` over the batch.
+
+    ``|e|`` where ``|e| <= c``, ``(e^2 + c^2) / (2c)`` beyond (Laina et al. 2016; the MCN proxy
+    loss of the authors' code uses ``c_ratio = 0.2``).
+
+    Args:
+        pred, target: B x 1 x H x W disparities.
+        valid: bool mask of the pixels to count (default: where the target is valid).
+
+    Returns:
+        Scalar: the mean over valid pixels, 0 when there are none.
+    """
+    valid = _valid(target) if valid is None else valid & _valid(target)
+    if not bool(valid.any()):
+        return _zero(pred)
+    err = (pred - target)[valid].abs()
+    # c is a constant of the step (no gradient through the max), as in the original.
+    c = (c_ratio * err.max().detach()).clamp_min(1e-6)
+    quad = (err * err + c * c) / (2 * c)
+    return torch.where(err <= c, err, quad).mean()
+
+
+def weighted_smooth_l1(outputs: Sequence[Tensor], target: Tensor, weights: Sequence[float],
+                       beta: float = 1.0) -> Tensor:
+    """Mean over outputs of ``w_i * smooth L1(output_i, target)`` on valid target pixels.
+
+    Args:
+        outputs: disparities B x 1 x H x W (the backbone's list, coarse to fine).
+        target: B x 1 x H x W proxy disparity, 0 = none.
+        weights: one weight per output.
+
+    Returns:
+        Scalar; 0 (with zero gradients) when no pixel of the batch is valid.
+    """
+    if len(outputs) != len(weights):
+        raise ValueError(f"{len(outputs)} outputs but {len(weights)} loss weights")
+    valid = _valid(target)
+    if not bool(valid.any()):
+        return sum(_zero(o) for o in outputs)
+    terms = [w * F.smooth_l1_loss(o[valid], target[valid], beta=beta)
+             for o, w in zip(outputs, weights)]
+    return sum(terms) / len(terms)
+
+
+def warp_horizontal(source: Tensor, disparity: Tensor, sign: float = -1.0,
+                    align_corners: bool = True) -> Tensor:
+    """Sample ``source`` at ``x + sign * disparity`` along each row (bilinear, zeros outside).
+
+    With ``sign = -1`` the right image warped by the left disparity reconstructs the left
+    image (left x matches right x - d); ``sign = +1`` the other way.
+
+    Args:
+        source: B x C x H x W.
+        disparity: B x 1 x H x W, pixels.
+        align_corners: pixel centres at -1 and 1 (True) or pixel edges (False), as
+            ``grid_sample`` defines them; the sampled positions are pixel-exact either way.
+
+    Returns:
+        B x C x H x W.
+    """
+    b, _, h, w = source.shape
+    xs = torch.arange(w, device=source.device, dtype=source.dtype).view(1, 1, w)
+    ys = torch.arange(h, device=source.device, dtype=source.dtype).view(1, h, 1)
+    x = xs + sign * disparity[:, 0]
+    if align_corners:
+        gx, gy = 2 * x / max(w - 1, 1) - 1, (2 * ys / max(h - 1, 1) - 1).expand(b, h, w)
+    else:
+        gx, gy = (2 * x + 1) / w - 1, ((2 * ys + 1) / h - 1).expand(b, h, w)
+    grid = torch.stack((gx, gy), dim=-1)
+    return F.grid_sample(source, grid, mode="bilinear", padding_mode="zeros",
+                         align_corners=align_corners)
+
+
+def ssim(x: Tensor, y: Tensor) -> Tensor:
+    """Structural similarity per pixel over 3 x 3 windows (reflection padded), B x C x H x W."""
+    c1, c2 = 0.01 ** 2, 0.03 ** 2
+    x, y = F.pad(x, (1, 1, 1, 1), mode="reflect"), F.pad(y, (1, 1, 1, 1), mode="reflect")
+    mu_x, mu_y = F.avg_pool2d(x, 3, 1), F.avg_pool2d(y, 3, 1)
+    sigma_x = F.avg_pool2d(x * x, 3, 1) - mu_x ** 2
+    sigma_y = F.avg_pool2d(y * y, 3, 1) - mu_y ** 2
+    sigma_xy = F.avg_pool2d(x * y, 3, 1) - mu_x * mu_y
+    num = (2 * mu_x * mu_y + c1) * (2 * sigma_xy + c2)
+    den = (mu_x ** 2 + mu_y ** 2 + c1) * (sigma_x + sigma_y + c2)
+    return (num / den).clamp(-1, 1)
+
+
+def reconstruction_error(target: Tensor, reconstructed: Tensor, alpha: float = 0.85) -> Tensor:
+    """Per-pixel ``alpha (1 - SSIM) / 2 + (1 - alpha) L1``, averaged over channels: B x 1 x H x W."""
+    dssim = (1 - ssim(target, reconstructed)) / 2
+    l1 = (target - reconstructed).abs()
+    return (alpha * dssim + (1 - alpha) * l1).mean(1, keepdim=True)
+
+
+def photometric(target: Tensor, source: Tensor, disparity: Tensor, sign: Tensor | float = -1.0,
+                alpha: float = 0.85) -> Tensor:
+    """Mean reconstruction error of ``target`` from ``source`` warped by ``disparity``.
+
+    Args:
+        target, source: B x 3 x H x W images.
+        disparity: B x 1 x H x W, the target view's disparity.
+        sign: -1 to sample the source at x - d (left target, right source), +1 for x + d; a
+            B-tensor gives one sign per sample (mirrored pairs swap the direction).
+    """
+    if isinstance(sign, Tensor):
+        shift = sign.to(disparity).view(-1, 1, 1, 1) * disparity
+    else:
+        shift = float(sign) * disparity
+    reconstructed = warp_horizontal(source, shift, sign=1.0)
+    return reconstruction_error(target, reconstructed, alpha).mean()
+
+
+def edge_aware_smoothness(disparity: Tensor, image: Tensor) -> Tensor:
+    """Edge-aware first-order smoothness of the mean-normalised disparity (monodepth2).
+
+    ``|dx d*| exp(-|dx I|) + |dy d*| exp(-|dy I|)``, with ``d* = d / mean(d)`` per image and
+    image gradients averaged over channels.
+    """
+    d = disparity / (disparity.mean((2, 3), keepdim=True) + 1e-7)
+    dx_d = (d[..., :, 1:] - d[..., :, :-1]).abs()
+    dy_d = (d[..., 1:, :] - d[..., :-1, :]).abs()
+    dx_i = (image[..., :, 1:] - image[..., :, :-1]).abs().mean(1, keepdim=True)
+    dy_i = (image[..., 1:, :] - image[..., :-1, :]).abs().mean(1, keepdim=True)
+    return (dx_d * torch.exp(-dx_i)).mean() + (dy_d * torch.exp(-dy_i)).mean()

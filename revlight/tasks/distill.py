@@ -1,0 +1,111 @@
+"""``task=distill``: consensus proxies from a trained completion network.
+
+Reads ``data``, ``ckpt=PATH`` (a ``task=train_mcn`` checkpoint), ``proxies=DIR`` (the sparse
+D' the network completes) and the ``consensus`` settings; writes
+``output_dir/consensus/<id>.png`` (16-bit, disparity x 256, 0 = rejected) and, with
+``task.save_variance``, ``output_dir/variance/<id>.png`` (the variance of the inferences in
+px^2, x 256, clipped at 255.99). Frames whose files exist are kept (resumable) unless
+``task.overwrite``. It runs in Lightning's predict loop, so ``trainer.devices=N`` (or
+several nodes) split the frames between processes. Where the dataset has ground truth, the
+statistics of the paper's Table 1 go to ``metrics.json`` / ``metrics.md`` and are printed.
+"""
+
+from __future__ import annotations
+
+import logging
+import zlib
+from pathlib import Path
+from typing import Any
+
+import lightning as L
+import torch
+from torch.utils.data import DataLoader
+
+from revlight.data import io
+from revlight.data.module import dataset_from_config
+from revlight.registry import build_from_config
+from revlight.tasks.common import output_dir, write_metrics
+from revlight.tasks.train_mcn import require_proxies
+from revlight.tasks.training import build_trainer
+
+log = logging.getLogger("revlight")
+
+#: Largest variance a 16-bit PNG (x 256) holds.
+VARIANCE_MAX = 65535 / 256
+
+
+class DistillModule(L.LightningModule):
+    """The predict step of ``task=distill``: one frame -> its consensus files.
+
+    Args:
+        net: the completion network.
+        consensus: a consensus (``consensus(model, image, proxy) -> (proxy, variance)``).
+        out: the task's output folder.
+        save_variance, overwrite: see the module docstring.
+        seed: seed of the random draws, combined with the frame's id so that a frame's
+            result does not depend on which process or run computes it.
+    """
+
+    def __init__(self, net: torch.nn.Module, consensus: Any, out: Path, save_variance: bool = True,
+                 overwrite: bool = False, seed: int = 0) -> None:
+        super().__init__()
+        self.net, self.consensus = net.eval(), consensus
+        self.out, self.save_variance, self.overwrite, self.seed = out, save_variance, overwrite, seed
+
+    def paths(self, sample_id: str) -> dict[str, Path]:
+        paths = {"consensus": self.out / "consensus" / f"{sample_id}.png"}
+        if self.save_variance:
+            paths["variance"] = self.out / "variance" / f"{sample_id}.png"
+        return paths
+
+    def predict_step(self, batch: dict[str, Any], batch_idx: int) -> dict[str, Any]:
+        sample_id = batch["meta"]["id"][0]
+        paths = self.paths(sample_id)
+        if not self.overwrite and all(p.is_file() for p in paths.values()):
+            return {"id": sample_id, "done": False}
+        if "proxy" not in batch:
+            raise io.DataError(self.out, f"frame '{sample_id}' has no proxy to complete")
+        generator = torch.Generator(device=batch["left"].device)
+        generator.manual_seed(zlib.crc32(f"{self.seed}:{sample_id}".encode()))
+        proxy, variance = self.consensus(self.net, batch["left"], batch["proxy"], generator)
+        io.write_disparity(paths["consensus"], proxy[0, 0].cpu().numpy())
+        if self.save_variance:
+            io.write_disparity(paths["variance"], variance[0, 0].clamp(0, VARIANCE_MAX).cpu().numpy())
+        return {"id": sample_id, "done": True}
+
+
+def distill(cfg: Any) -> dict[str, dict[str, float]] | None:
+    """The task: consensus proxies of every frame of ``data``."""
+    from revlight.completion.module import load_completion
+    from revlight.metrics import format_table
+    from revlight.tasks.evaluate import evaluate_folder
+    from revlight.tasks.proxies import TABLE1_COLUMNS
+
+    out = output_dir(cfg)
+    proxies = require_proxies(cfg, "distill")
+    if cfg.get("ckpt") is None:
+        raise io.DataError(Path("."), "task=distill needs ckpt=PATH (a train_mcn checkpoint)")
+    if cfg.get("consensus") is None:
+        raise ValueError("task=distill needs consensus settings (consensus=arc, rc, ac, r, plain)")
+    net = load_completion(cfg.ckpt)
+    consensus = build_from_config("consensus", cfg.consensus)
+    dataset = dataset_from_config(cfg.data, proxies=str(proxies))
+    loader = DataLoader(dataset, batch_size=1, num_workers=int(cfg.task.num_workers))
+    module = DistillModule(net, consensus, out, bool(cfg.task.save_variance),
+                           bool(cfg.task.overwrite), int(cfg.seed))
+    trainer = build_trainer(cfg, out, logger=False, max_epochs=1)
+    results = trainer.predict(module, dataloaders=loader, return_predictions=True)
+    done = sum(r["done"] for r in results or [])
+    log.info("distill: %d frames computed, %d kept from an earlier run (this process)",
+             done, len(results or []) - done)
+    if not trainer.is_global_zero:
+        return None
+    print(f"consensus proxies of {dataset.name} {dataset.split} ({len(dataset)} frames) in "
+          f"{out / 'consensus'}")
+    if len(dataset) and "gt" in dataset[0]:
+        metrics = evaluate_folder(dataset, out / "consensus")
+        table = format_table(metrics, columns=TABLE1_COLUMNS)
+        write_metrics(out, metrics, table)
+        print(f"\n{table}")
+        return metrics
+    return None

@@ -1,0 +1,87 @@
+"""``task=train_mcn``: train the completion network on the sparse proxies of a dataset.
+
+Reads ``data`` (the training split: MCN labels the very images it is trained on),
+``proxies=DIR`` (the sparse D', e.g. ``task=proxies``' output), ``completion`` and the
+``task`` settings; writes ``output_dir/checkpoints/last.ckpt`` (every ``checkpoint_every``
+steps and at the end) and resumes from it. Pairs are mirrored with probability ``flip_p``
+without swapping the views; when the split has ground truth, the first ``val_frames`` frames
+measure the MCN's single-inference accuracy at each validation.
+"""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+from typing import Any
+
+from omegaconf import OmegaConf
+from torch.utils.data import DataLoader, Subset
+
+from revlight.data.io import DataError
+from revlight.data.module import StereoDataModule, dataset_from_config
+from revlight.tasks.common import output_dir
+from revlight.tasks.training import CHECKPOINTS, build_trainer, resume_checkpoint
+
+log = logging.getLogger("revlight")
+
+
+def require_proxies(cfg: Any, task: str) -> Path:
+    """The ``proxies`` folder a task needs, checked."""
+    if cfg.get("proxies") is None:
+        raise DataError(Path("."), f"task={task} needs proxies=DIR (a folder of <id>.png, e.g. "
+                                   f"the proxies/ of task=proxies)")
+    folder = Path(cfg.proxies)
+    if not folder.is_dir():
+        raise DataError(folder, "proxy folder not found (run task=proxies first)")
+    return folder
+
+
+def _check_crop(crop: Any, multiple: int) -> None:
+    if crop and any(int(c) % multiple for c in crop):
+        raise ValueError(f"the MCN training crop {list(crop)} must be multiples of {multiple}; "
+                         f"set task.crop=[h,w]")
+
+
+def train_mcn(cfg: Any) -> dict[str, Any]:
+    """The task: fit the ``completion`` network on ``proxies`` over ``data``."""
+    import lightning as L
+
+    from revlight.completion.module import MCNModule
+
+    out = output_dir(cfg)
+    proxies = require_proxies(cfg, "train_mcn")
+    if cfg.get("completion") is None:
+        raise ValueError("task=train_mcn needs a completion network (completion=monoresmatch)")
+    t = cfg.task
+    L.seed_everything(int(cfg.seed), workers=True, verbose=False)
+    module = MCNModule(
+        completion=OmegaConf.to_container(cfg.completion, resolve=True),
+        p=float(t.p), random_sampling=bool(t.random_sampling), lr=float(t.lr),
+        lr_milestones=tuple(float(m) for m in t.lr_milestones), lr_factor=float(t.lr_factor),
+        photo_weight=float(t.photo_weight), smooth_weight=float(t.smooth_weight),
+        val_p=float(t.val_p),
+    )
+    crop = t.crop if t.crop is not None else (cfg.data.get("loader") or {}).get("crop")
+    _check_crop(crop, module.hparams.multiple)
+    data = StereoDataModule(cfg.data, flip="mono", proxies=str(proxies), flip_p=float(t.flip_p),
+                            batch_size=t.batch_size, crop=crop, num_workers=t.num_workers)
+    data.setup("fit")
+    val = []
+    if int(t.val_frames) > 0:
+        base = dataset_from_config(cfg.data, proxies=str(proxies))
+        if len(base) and "gt" in base[0]:
+            val = DataLoader(Subset(base, range(min(int(t.val_frames), len(base)))), batch_size=1)
+    trainer = build_trainer(cfg, out, checkpoint_every=int(t.checkpoint_every),
+                            limit_val_batches=1.0 if val else 0)
+    trainer.fit(module, train_dataloaders=data.train_dataloader(), val_dataloaders=val,
+                ckpt_path=resume_checkpoint(out, bool(t.resume)))
+    last = out / CHECKPOINTS / "last.ckpt"
+    if trainer.is_global_zero and not last.is_file():  # a run too short for a periodic save
+        trainer.save_checkpoint(last)
+    metrics = {k: float(v) for k, v in trainer.callback_metrics.items()}
+    print(f"MCN trained for {trainer.global_step} steps on {len(data.train_set)} frames; "
+          f"checkpoint {last}")
+    shown = {k: v for k, v in metrics.items() if k.startswith("val/")}
+    if shown:
+        print("\n".join(f"  {k}: {v:.3f}" for k, v in sorted(shown.items())))
+    return {"checkpoint": str(last), "steps": int(trainer.global_step), **metrics}

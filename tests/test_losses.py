@@ -1,0 +1,79 @@
+"""Losses against hand-computed values; empty targets give zero loss and no NaN."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+
+from revlight.losses import (
+    berhu,
+    edge_aware_smoothness,
+    photometric,
+    reconstruction_error,
+    ssim,
+    warp_horizontal,
+    weighted_smooth_l1,
+)
+
+
+def test_berhu_by_hand():
+    pred = torch.tensor([[[[1.0, 2.0, 3.0, 9.0]]]])
+    target = torch.tensor([[[[1.5, 2.0, 13.0, 0.0]]]])  # the last pixel has no target
+    # errors 0.5, 0, 10 -> c = 2: 0.5, 0, (100 + 4) / 4 = 26
+    assert berhu(pred, target).item() == pytest.approx((0.5 + 0 + 26) / 3)
+
+
+def test_weighted_smooth_l1_by_hand_and_empty():
+    target = torch.tensor([[[[2.0, 0.0]]]])
+    a = torch.tensor([[[[2.5, 7.0]]]], requires_grad=True)  # error 0.5 -> 0.125
+    b = torch.tensor([[[[4.0, 7.0]]]], requires_grad=True)  # error 2 -> 1.5
+    loss = weighted_smooth_l1([a, b], target, [0.5, 1.0])
+    assert loss.item() == pytest.approx((0.5 * 0.125 + 1.5) / 2)
+    empty = weighted_smooth_l1([a, b], torch.zeros_like(target), [0.5, 1.0])
+    empty.backward()
+    assert empty.item() == 0 and torch.isfinite(a.grad).all() and a.grad.abs().sum() == 0
+    with pytest.raises(ValueError, match="weights"):
+        weighted_smooth_l1([a], target, [1.0, 1.0])
+    assert berhu(a, torch.zeros_like(target)).item() == 0
+
+
+@pytest.mark.parametrize("align_corners", [True, False])
+def test_warp_shifts_by_the_disparity(align_corners):
+    right = torch.arange(10.0).view(1, 1, 1, 10).expand(1, 1, 3, 10).contiguous()
+    disp = torch.full((1, 1, 3, 10), 2.0)
+    left = warp_horizontal(right, disp, align_corners=align_corners)  # samples x - 2
+    assert torch.allclose(left[..., 2:], right[..., :-2], atol=1e-5)
+    half = warp_horizontal(right, torch.full_like(disp, 0.5), sign=1.0, align_corners=align_corners)
+    assert torch.allclose(half[..., :-1], right[..., :-1] + 0.5, atol=1e-5)
+
+
+def test_photometric_is_zero_for_the_true_disparity_and_sign_per_sample():
+    torch.manual_seed(0)
+    right = torch.rand(1, 3, 16, 32)
+    left = torch.roll(right, 3, dims=-1)  # left x = right x - 3
+    d = torch.full((1, 1, 16, 32), 3.0)
+    err = reconstruction_error(left, warp_horizontal(right, d))
+    assert err[..., 4:-1].max() < 1e-5
+    assert ssim(left, left).min() > 0.999
+    # a mirrored pair (views kept) matches at x + d: per-sample signs pick the direction
+    pair_l, pair_r = torch.cat([left, left.flip(-1)]), torch.cat([right, right.flip(-1)])
+    sign = torch.tensor([-1.0, 1.0])
+    d2 = d.expand(2, -1, -1, -1)
+    good = photometric(pair_l, pair_r, d2, sign)
+    bad = photometric(pair_l, pair_r, d2, -sign)
+    assert good < 0.2 * bad  # only the columns warped from outside the image differ
+    mirrored = reconstruction_error(pair_l[1:], warp_horizontal(pair_r[1:], d, sign=1.0))
+    assert mirrored[..., 1:-4].max() < 1e-5
+
+
+def test_smoothness_ignores_scale_and_follows_edges():
+    image = torch.zeros(1, 3, 8, 8)
+    image[..., 4:] = 1.0  # an image edge between columns 3 and 4
+    step = torch.ones(1, 1, 8, 8)
+    step[..., 4:] = 3.0
+    other = torch.ones(1, 1, 8, 8)
+    other[..., 2:] = 3.0  # the same step off the edge
+    assert edge_aware_smoothness(step, image) < edge_aware_smoothness(other, image)
+    assert edge_aware_smoothness(step * 5, image).item() == pytest.approx(
+        edge_aware_smoothness(step, image).item(), rel=1e-5)
+    assert edge_aware_smoothness(torch.full((1, 1, 8, 8), 4.0), image) == 0

@@ -1,0 +1,134 @@
+"""task=train_mcn and task=distill end to end on tiny synthetic data; MCN training behaviour."""
+
+from __future__ import annotations
+
+import json
+import os
+
+import numpy as np
+import pytest
+import torch
+
+import revlight
+from revlight.app import run
+from revlight.data import io
+from revlight.data.io import DataError
+
+TINY_NET = ["completion.width=0.25"]
+
+
+def data_overrides(root):
+    return [f"data.root={root}", "data.n_train=4", "data.n_test=1", "data.height=64",
+            "data.width=128", "data.split=training", "data.loader.num_workers=0",
+            "data.loader.crop=[64,128]", "data.loader.batch_size=2"]
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    root = tmp_path_factory.mktemp("mcn")
+    run(revlight.compose(["task=proxies", *data_overrides(root), "matcher.max_disp=48",
+                          f"output_dir={root / 'bmw'}"]))
+    out = root / "mcn"
+    overrides = ["task=train_mcn", *data_overrides(root), *TINY_NET, f"proxies={root / 'bmw' / 'proxies'}",
+                 "trainer.accelerator=cpu", "logger=none", "task.val_frames=2",
+                 "task.checkpoint_every=2", f"output_dir={out}"]
+    result = run(revlight.compose([*overrides, "trainer.max_steps=3"]))
+    return root, out, overrides, result
+
+
+def test_train_mcn_writes_a_checkpoint_and_resumes(trained):
+    root, out, overrides, result = trained
+    last = out / "checkpoints" / "last.ckpt"
+    assert last.is_file() and result["steps"] == 3
+    assert "val/noc_d1" in result  # the split has ground truth: the MCN's accuracy is measured
+    from revlight.completion.module import load_completion
+
+    net = load_completion(last)
+    assert not net.training and sum(p.numel() for p in net.parameters()) > 0
+    # a longer run continues from last.ckpt: 2 more steps, not 5 from scratch
+    again = run(revlight.compose([*overrides, "trainer.max_steps=5"]))
+    assert again["steps"] == 5
+
+
+def test_distill_writes_consensus_resumes_and_measures(trained):
+    root, out, _, _ = trained
+    dist = root / "distill"
+    overrides = ["task=distill", *data_overrides(root), *TINY_NET, f"proxies={root / 'bmw' / 'proxies'}",
+                 f"ckpt={out / 'checkpoints' / 'last.ckpt'}", "consensus=arc", "consensus.n=4",
+                 "consensus.batch=2", "trainer.accelerator=cpu", f"output_dir={dist}"]
+    results = run(revlight.compose(overrides))
+    files = sorted((dist / "consensus").glob("*.png"))
+    assert [f.stem for f in files] == [f"{i:06d}_10" for i in range(4)]
+    assert len(list((dist / "variance").glob("*.png"))) == 4
+    saved = json.loads((dist / "metrics.json").read_text())
+    assert set(saved) >= {"all", "noc"} and saved["noc"]["density"] == pytest.approx(results["noc"]["density"])
+    disparity = io.read_disparity(files[0])
+    assert disparity.shape == (64, 128) and np.isfinite(disparity).all()
+    # a rerun keeps what exists; overwrite recomputes
+    stamps = [os.stat(f).st_mtime_ns for f in files]
+    run(revlight.compose(overrides))
+    assert [os.stat(f).st_mtime_ns for f in files] == stamps
+    run(revlight.compose([*overrides, "task.overwrite=true"]))
+    assert [os.stat(f).st_mtime_ns for f in files] != stamps
+
+
+def test_tasks_name_what_they_miss(trained, tmp_path):
+    root, out, _, _ = trained
+    with pytest.raises(DataError, match="proxies=DIR"):
+        run(revlight.compose(["task=train_mcn", *data_overrides(root), f"output_dir={tmp_path}"]))
+    with pytest.raises(DataError, match="ckpt=PATH"):
+        run(revlight.compose(["task=distill", *data_overrides(root), f"output_dir={tmp_path}",
+                              f"proxies={root / 'bmw' / 'proxies'}"]))
+    bad = tmp_path / "bad.ckpt"
+    bad.write_bytes(b"not a checkpoint")
+    with pytest.raises(DataError, match="bad.ckpt"):
+        run(revlight.compose(["task=distill", *data_overrides(root), f"output_dir={tmp_path}",
+                              f"proxies={root / 'bmw' / 'proxies'}", f"ckpt={bad}"]))
+
+
+def test_training_lowers_the_loss_on_synthetic_data():
+    """A few steps on one frame with ground truth as proxy lower the MCN's loss."""
+    from revlight.completion.module import MCNModule
+    from revlight.data.synth import render_frame
+
+    torch.manual_seed(0)
+    f = render_frame(7, 64, 128)
+    batch = {"left": torch.from_numpy(f["left"]).permute(2, 0, 1)[None],
+             "right": torch.from_numpy(f["right"]).permute(2, 0, 1)[None],
+             "proxy": torch.from_numpy(f["disp_noc"])[None, None],
+             "meta": {"mirrored": torch.tensor([False])}}
+    module = MCNModule({"name": "monoresmatch", "width": 0.25}, p=0.05, lr=1e-3)
+    optimizer = torch.optim.Adam(module.parameters(), lr=1e-3)
+
+    def loss_at_fixed_points() -> float:
+        torch.manual_seed(123)
+        with torch.no_grad():
+            return float(module.losses(batch)["proxy"])
+
+    before = loss_at_fixed_points()
+    for _ in range(25):
+        optimizer.zero_grad()
+        module.losses(batch)["loss"].backward()
+        optimizer.step()
+    after = loss_at_fixed_points()
+    assert after < 0.6 * before, (before, after)
+
+
+def test_mcn_flip_rule_mirrors_a_quarter_without_swapping(tmp_path):
+    from revlight.data.module import StereoDataModule
+
+    cfg = revlight.compose(data_overrides(tmp_path / "synth") + [f"output_dir={tmp_path}"])
+    data = StereoDataModule(cfg.data, flip="mono", flip_p=0.25, crop=None, colour_p=0.0)
+    data.setup("fit")
+    torch.manual_seed(0)
+    plain = data.train_set.dataset[0]
+    mirrored = 0
+    for _ in range(400):
+        s = data.train_set[0]
+        if s["meta"]["mirrored"]:
+            mirrored += 1
+            assert torch.equal(s["left"], plain["left"].flip(-1))  # views not swapped
+            assert torch.equal(s["right"], plain["right"].flip(-1))
+        else:
+            assert torch.equal(s["left"], plain["left"])
+    assert abs(mirrored - 100) < 5 * (400 * 0.25 * 0.75) ** 0.5
