@@ -9,16 +9,20 @@ defaults:
   - consensus: arc    # consensus distillation: arc (the paper's), rc, ac, r, plain (Table 1 rows)
   - backbone: null    # deep stereo network
   - proxy: traditional  # proxy source: traditional (matcher + filter), lidar, gt, ...
-  - loss: null        # training loss
+  - loss: proxy       # stereo training loss: proxy (smooth L1 on proxies) or photo (PHOTO baseline)
   - trainer: default  # Lightning Trainer arguments
   - logger: csv       # training logger
   - _self_
 
 output_dir: ${hydra:runtime.output_dir}  # where a task writes its files
 seed: 0  # seed of every random draw
+experiment_name: null  # set by +experiment=NAME (names the pipeline's final table)
+test_data: null  # dataset config the pipeline evaluates on (null: data's schedule.test_split)
 proxies: null  # folder of proxy disparities (<id>.png) a task reads
 predictions: null  # folder of predicted disparities (<id>.png) to evaluate
 ckpt: null  # checkpoint a task loads
+left: null  # left image file (task=predict on one pair)
+right: null  # right image file (task=predict on one pair)
 
 hydra:
   run:

@@ -43,6 +43,7 @@ __all__ = [
     "build_from_config",
     "compose",
     "describe",
+    "load_backbone",
     "register",
     "registry",
     "build_cost_volume",
@@ -56,6 +57,7 @@ _LAZY = {
     "winner_take_all": "revlight.matching.base",
     "build_cost_volume": "revlight.matching.base",
     "compose": "revlight.app",
+    "load_backbone": "revlight.backbones.loading",
 }
 
 

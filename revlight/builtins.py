@@ -5,6 +5,12 @@ Add a built-in by writing its module and one line below, plus its config in ``co
 """
 
 BUILTINS: dict[str, dict[str, str]] = {
+    "backbone": {
+        "gwcnet": "revlight.backbones.gwcnet:GwcNet",
+        "iresnet": "revlight.backbones.iresnet:IResNet",
+        "psmnet": "revlight.backbones.psmnet:PSMNet",
+        "stereodepth": "revlight.backbones.stereodepth:Stereodepth",
+    },
     "completion": {
         "monoresmatch": "revlight.completion.monoresmatch:MonoResMatch",
     },
@@ -26,6 +32,10 @@ BUILTINS: dict[str, dict[str, str]] = {
         "none": "revlight.filters.basic:KeepValid",
         "wild": "revlight.filters.wild:WILD",
     },
+    "loss": {
+        "photo": "revlight.losses:PhotoLoss",
+        "proxy": "revlight.losses:ProxyLoss",
+    },
     "matcher": {
         "bm": "revlight.matching.bm:BlockMatcher",
         "sgm": "revlight.matching.sgm:SGM",
@@ -40,8 +50,11 @@ BUILTINS: dict[str, dict[str, str]] = {
         "distill": "revlight.tasks.distill:distill",
         "evaluate": "revlight.tasks.evaluate:evaluate",
         "list": "revlight.tasks.list:list_components",
+        "pipeline": "revlight.tasks.pipeline:pipeline",
+        "predict": "revlight.tasks.predict:predict",
         "proxies": "revlight.tasks.proxies:proxies",
         "synth": "revlight.tasks.synth:synth",
         "train_mcn": "revlight.tasks.train_mcn:train_mcn",
+        "train_stereo": "revlight.tasks.train_stereo:train_stereo",
     },
 }

@@ -14,7 +14,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor
 
-__all__ = ["berhu", "edge_aware_smoothness", "photometric", "reconstruction_error", "ssim",
+__all__ = ["PhotoLoss", "ProxyLoss", "berhu", "edge_aware_smoothness", "photometric", "reconstruction_error", "ssim",
            "warp_horizontal", "weighted_smooth_l1"]
 
 
@@ -151,3 +151,40 @@ def edge_aware_smoothness(disparity: Tensor, image: Tensor) -> Tensor:
     dx_i = (image[..., :, 1:] - image[..., :, :-1]).abs().mean(1, keepdim=True)
     dy_i = (image[..., 1:, :] - image[..., :-1, :]).abs().mean(1, keepdim=True)
     return (dx_d * torch.exp(-dx_i)).mean() + (dy_d * torch.exp(-dy_i)).mean()
+
+
+class ProxyLoss:
+    """``loss=proxy``: the weighted multi-scale smooth L1 on valid proxy pixels.
+
+    Args:
+        weights: one weight per backbone output, coarse to fine (None: the backbone's
+            ``loss_weights``, set by the training module).
+        beta: smooth L1's transition point (1, as in the authors' code).
+    """
+
+    def __init__(self, weights: Sequence[float] | None = None, beta: float = 1.0) -> None:
+        self.weights = None if weights is None else [float(w) for w in weights]
+        self.beta = float(beta)
+
+    def __call__(self, outputs: Sequence[Tensor], target: Tensor, batch: dict | None = None) -> Tensor:
+        weights = self.weights if self.weights is not None else [1.0] * len(outputs)
+        return weighted_smooth_l1(outputs, target, weights, self.beta)
+
+
+class PhotoLoss:
+    """``loss=photo``: self-supervision by image reconstruction, the PHOTO baseline.
+
+    Per output: ``alpha (1 - SSIM) / 2 + (1 - alpha) L1`` between the left image and the right
+    image warped by the predicted disparity, plus ``smooth_weight`` times the edge-aware
+    smoothness of the mean-normalised disparity (monodepth2's choices: alpha 0.85, 1e-3);
+    averaged over the outputs. It ignores the proxy target.
+    """
+
+    def __init__(self, alpha: float = 0.85, smooth_weight: float = 1e-3) -> None:
+        self.alpha, self.smooth_weight = float(alpha), float(smooth_weight)
+
+    def __call__(self, outputs: Sequence[Tensor], target: Tensor | None, batch: dict) -> Tensor:
+        left, right = batch["left"], batch["right"]
+        terms = [photometric(left, right, d, -1.0, self.alpha)
+                 + self.smooth_weight * edge_aware_smoothness(d, left) for d in outputs]
+        return sum(terms) / len(terms)

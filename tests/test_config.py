@@ -41,6 +41,10 @@ def test_groups_cover_the_registry_kinds():
 def test_option_composes_and_names_a_component(group, option, tmp_path):
     override = f"+{group}={option}" if group == "experiment" else f"{group}={option}"
     cfg = revlight.compose([override, f"output_dir={tmp_path}"])
+    if group == "experiment":  # a global delta: it names itself and runs the pipeline
+        assert cfg.experiment_name == option and cfg.task.name == "pipeline"
+        OmegaConf.to_container(cfg, resolve=True)
+        return
     node = OmegaConf.select(cfg, group.replace("/", "."))
     assert node is not None
     OmegaConf.to_container(cfg, resolve=True)  # every interpolation resolves

@@ -12,3 +12,9 @@ loader:
   crop: [256, 512]   # random training crop [height, width]
   flip_p: 0.5        # probability of the flip rule of the model trained on it
   colour_p: 0.5      # probability of colour augmentation
+schedule:            # the pipeline's training lengths: the authors' protocol where known
+  mcn_epochs: 10     # MCN epochs (revlight's choice: the authors' MCN schedule is unpublished)
+  mcn_width: 1.0     # the paper's monoResMatch
+  stereo_epochs: 11  # stereo epochs (the authors' PSMNet code)
+  stereo_milestones: [8]  # the rate halves after epoch 8
+  stereo_crop: [192, 640]  # stereo training crop (the authors' code)

@@ -17,3 +17,9 @@ loader:
   crop: [128, 384]   # random training crop [height, width]
   flip_p: 0.5        # probability of the flip rule of the model trained on it
   colour_p: 0.5      # probability of colour augmentation
+schedule:            # training lengths of the pipeline's stages, sized for a 2-core CPU
+  mcn_steps: 600     # MCN training steps
+  mcn_width: 0.5     # MCN channel multiplier (10.7 M parameters; 1.0 is the paper's 42.6 M)
+  stereo_steps: 600  # stereo training steps
+  stereo_milestones: [1000000]  # no step of the learning rate in so short a run
+  test_split: testing  # the split the pipeline evaluates on

@@ -94,15 +94,25 @@ def evaluate(cfg: Any) -> dict[str, dict[str, float]]:
     """The task: evaluate ``predictions`` (a folder) on ``data`` and write the metrics."""
     from revlight.metrics import format_table
 
-    if cfg.get("predictions") is None:
-        raise DataError(Path("."), "task=evaluate needs predictions=DIR (a folder of <id>.png)")
+    if cfg.get("predictions") is None and cfg.get("ckpt") is None:
+        raise DataError(Path("."), "task=evaluate needs predictions=DIR (a folder of <id>.png) "
+                                   "or ckpt=PATH (a stereo network to run first)")
     out = output_dir(cfg)
     dataset = dataset_from_config(cfg.data)
-    results = evaluate_folder(dataset, Path(cfg.predictions), out, bool(cfg.task.save_viz),
+    predictions = cfg.get("predictions")
+    if predictions is None:  # run the checkpoint's network first (resumable)
+        from revlight.tasks.predict import dataset_pairs, load_model, write_predictions
+        from revlight.tasks.proxies import resolve_device
+
+        device = resolve_device(cfg.task.device)
+        write_predictions(load_model(cfg).to(device), dataset_pairs(dataset), len(dataset), out,
+                          device)
+        predictions = out / "predictions"
+    results = evaluate_folder(dataset, Path(predictions), out, bool(cfg.task.save_viz),
                               bool(cfg.task.per_image), float(cfg.task.max_depth))
     table = format_table(results)
     write_metrics(out, results, table)
     print(f"{dataset.name} {dataset.split}: {len(dataset)} frames, predictions "
-          f"{cfg.predictions}\n\n{table}")
+          f"{predictions}\n\n{table}")
     log.info("wrote %s", out / "metrics.json")
     return results

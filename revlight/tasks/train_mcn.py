@@ -76,8 +76,9 @@ def train_mcn(cfg: Any) -> dict[str, Any]:
     trainer.fit(module, train_dataloaders=data.train_dataloader(), val_dataloaders=val,
                 ckpt_path=resume_checkpoint(out, bool(t.resume)))
     last = out / CHECKPOINTS / "last.ckpt"
-    if trainer.is_global_zero and not last.is_file():  # a run too short for a periodic save
-        trainer.save_checkpoint(last)
+    # The periodic saves may stop short of the last step (max_steps inside an epoch); every
+    # rank calls this, Lightning writes it once.
+    trainer.save_checkpoint(last)
     metrics = {k: float(v) for k, v in trainer.callback_metrics.items()}
     print(f"MCN trained for {trainer.global_step} steps on {len(data.train_set)} frames; "
           f"checkpoint {last}")

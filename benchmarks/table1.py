@@ -1,0 +1,79 @@
+"""The embedded-data analogue of the paper's Table 1: proxy generators against ground truth.
+
+Runs, through revlight's own tasks, on the first ``--frames`` frames of the synthetic training
+split: BM/W and SGM/L proxies (``task=proxies``), an MCN trained on the BM/W proxies with
+random input sampling and one without (``task=train_mcn``), and the MCN rows of Table 1
+through ``task=distill``: plain (one inference from all of D', the MCN trained without R),
+-R (one inference from a random subset), -RC, -AC and -ARC (50 inferences, variance < 3).
+Prints one row per generator (density and Table 1's error columns on Noc and All) and writes
+everything under ``--out`` (reruns reuse finished stages: the tasks resume).
+
+    python benchmarks/table1.py --frames 100 --steps 1500
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+
+def main() -> None:
+    import revlight
+    from revlight.app import run
+
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--frames", type=int, default=100, help="training frames used")
+    parser.add_argument("--steps", type=int, default=1500, help="MCN training steps")
+    parser.add_argument("--net-width", type=float, default=0.5, help="monoResMatch channel scale")
+    parser.add_argument("--lr", type=float, default=1e-4)
+    parser.add_argument("--n", type=int, default=50, help="inferences of the consensus rows")
+    parser.add_argument("--rows", default="plain,r,rc,ac,arc", help="MCN rows to distill")
+    parser.add_argument("--out", default="outputs/table1")
+    args = parser.parse_args()
+    out = Path(args.out)
+    data = [f"data.limit={args.frames}", "data.split=training"]
+    net = [f"completion.width={args.net_width}"]
+    rows: dict[str, dict] = {}
+    times: dict[str, float] = {}
+
+    def stage(name: str, overrides: list[str]) -> dict | None:
+        start = time.perf_counter()
+        result = run(revlight.compose(overrides))
+        times[name] = time.perf_counter() - start
+        print(f"[{name}: {times[name]:.0f} s]", flush=True)
+        return result
+
+    rows["BM/W"] = stage("BM/W", ["task=proxies", *data, f"output_dir={out / 'bmw'}"])
+    rows["SGM/L"] = stage("SGM/L", ["task=proxies", *data, "matcher=sgm", "filter=lrc",
+                                    f"output_dir={out / 'sgml'}"])
+    proxies = f"proxies={out / 'bmw' / 'proxies'}"
+    train = ["task=train_mcn", *data, *net, proxies, "logger=none", f"trainer.max_steps={args.steps}",
+             "trainer.max_epochs=-1", f"task.lr={args.lr}", "task.val_frames=0"]
+    wanted = args.rows.split(",")
+    if any(r != "plain" for r in wanted):
+        stage("train MCN (R)", [*train, "consensus.random_sampling=true", f"output_dir={out / 'mcn_r'}"])
+    if "plain" in wanted:
+        stage("train MCN (no R)", [*train, "consensus=plain", f"output_dir={out / 'mcn_plain'}"])
+    for row in wanted:
+        model = out / ("mcn_plain" if row == "plain" else "mcn_r") / "checkpoints" / "last.ckpt"
+        n = [f"consensus.n={args.n}"] if row in ("rc", "ac", "arc") else []
+        name = "MCN-BM/W" + ("" if row == "plain" else f"-{row.upper()}")
+        rows[name] = stage(name, ["task=distill", *data, *net, proxies, f"ckpt={model}",
+                                  f"consensus={row}", *n, f"output_dir={out / ('distill_' + row)}"])
+
+    print(f"\n{args.frames} synthetic training frames; MCN: monoResMatch width {args.net_width}, "
+          f"{args.steps} steps, lr {args.lr}; consensus n = {args.n}\n")
+    cols = ("density", "d1", "epe", "bad1")
+    print("| proxies | " + " | ".join(f"{c} Noc" for c in cols) + " | D1 All | seconds |")
+    print("|:--|" + "--:|" * (len(cols) + 2))
+    for name, res in rows.items():
+        noc, all_ = res["noc"], res["all"]
+        print(f"| {name} | " + " | ".join(f"{noc[c]:.2f}" for c in cols)
+              + f" | {all_['d1']:.2f} | {times.get(name, 0):.0f} |")
+    (out / "table1.json").write_text(json.dumps(rows, indent=2) + "\n")
+
+
+if __name__ == "__main__":
+    main()

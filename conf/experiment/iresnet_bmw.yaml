@@ -1,0 +1,14 @@
+# @package _global_
+# Table 3, iResNet trained on BM/W proxies.
+defaults:
+  - override /task: pipeline
+  - override /backbone: iresnet
+  - override /matcher: bm
+  - override /filter: wild
+experiment_name: iresnet_bmw
+task:
+  stages: [proxies, train_stereo, evaluate]
+  supervision: proxies
+hydra:
+  run:
+    dir: outputs/experiments/${experiment_name}  # fixed: a rerun reuses the finished stages

@@ -1,0 +1,15 @@
+# @package _global_
+# Table 3, iResNet trained on MCN-BM/W-R proxies.
+defaults:
+  - override /task: pipeline
+  - override /backbone: iresnet
+  - override /matcher: bm
+  - override /filter: wild
+  - override /consensus: r
+experiment_name: iresnet_mcn_bmw_r
+task:
+  stages: [proxies, train_mcn, distill, train_stereo, evaluate]
+  supervision: consensus
+hydra:
+  run:
+    dir: outputs/experiments/${experiment_name}  # fixed: a rerun reuses the finished stages

@@ -1,0 +1,15 @@
+# @package _global_
+# Table 1, MCN-SGM/L-ARC: random sampling, augmentation and consensus (ARC, the paper's method). Paper (KITTI 2015): Noc density 92.5%, D1 2.78%.
+defaults:
+  - override /task: pipeline
+  - override /matcher: sgm
+  - override /filter: lrc
+  - override /consensus: arc
+experiment_name: mcn_sgml_arc
+task:
+  stages: [proxies, train_mcn, distill]
+consensus:
+  p: 0.005  # 1/200 input points for SGM/L proxies
+hydra:
+  run:
+    dir: outputs/experiments/${experiment_name}  # fixed: a rerun reuses the finished stages

@@ -1,0 +1,15 @@
+# @package _global_
+# Table 1, MCN-SGM/L-R: one inference from a random subset (R).
+defaults:
+  - override /task: pipeline
+  - override /matcher: sgm
+  - override /filter: lrc
+  - override /consensus: r
+experiment_name: mcn_sgml_r
+task:
+  stages: [proxies, train_mcn, distill]
+consensus:
+  p: 0.005  # 1/200 input points for SGM/L proxies
+hydra:
+  run:
+    dir: outputs/experiments/${experiment_name}  # fixed: a rerun reuses the finished stages

@@ -1,0 +1,14 @@
+# @package _global_
+# Table 3, PSMNet trained on SGM/L proxies. Paper (KITTI 2015): D1-all 5.61%.
+defaults:
+  - override /task: pipeline
+  - override /backbone: psmnet
+  - override /matcher: sgm
+  - override /filter: lrc
+experiment_name: psmnet_sgml
+task:
+  stages: [proxies, train_stereo, evaluate]
+  supervision: proxies
+hydra:
+  run:
+    dir: outputs/experiments/${experiment_name}  # fixed: a rerun reuses the finished stages

@@ -1,0 +1,14 @@
+# @package _global_
+# Table 3, Stereodepth trained on SGM/L proxies.
+defaults:
+  - override /task: pipeline
+  - override /backbone: stereodepth
+  - override /matcher: sgm
+  - override /filter: lrc
+experiment_name: stereodepth_sgml
+task:
+  stages: [proxies, train_stereo, evaluate]
+  supervision: proxies
+hydra:
+  run:
+    dir: outputs/experiments/${experiment_name}  # fixed: a rerun reuses the finished stages

@@ -1,0 +1,338 @@
+"""Pieces shared by the deep stereo backbones: layers, cost volumes, regression, warping.
+
+Conventions: features are ``B x C x H x W``; a disparity ``d`` compares the left pixel ``x``
+with the right pixel ``x - d``; positions that fall outside the right view contribute zeros,
+as in the authors' code. The volumes are built from strided views of one padded copy of the
+right features (``Tensor.unfold``), never by a Python loop over disparities; where the
+intermediate products would be large they are formed a bounded chunk at a time.
+
+The layer helpers return ``nn.Sequential`` nests shaped like the original repositories'
+helpers (``convbn`` = conv + BN, ``conv2d`` = a one-layer Sequential), so that the parameter
+names, and therefore the authors' checkpoints, carry over unchanged.
+"""
+
+from __future__ import annotations
+
+import torch
+import torch.nn.functional as F
+from torch import Tensor, nn
+
+#: Elements of one chunk of temporary products in the correlation volumes (64 MiB float32).
+CHUNK_ELEMENTS = 1 << 24
+
+
+# -- layers ---------------------------------------------------------------------------------
+def conv_bn(
+    in_channels: int, out_channels: int, kernel_size: int, stride: int = 1, padding: int = 0,
+    dilation: int = 1,
+) -> nn.Sequential:
+    """Conv2d (no bias) + BatchNorm2d; a dilated conv pads by its dilation (PSMNet's rule)."""
+    return nn.Sequential(
+        nn.Conv2d(in_channels, out_channels, kernel_size, stride=stride,
+                  padding=dilation if dilation > 1 else padding, dilation=dilation, bias=False),
+        nn.BatchNorm2d(out_channels),
+    )
+
+
+def conv_bn_relu(
+    in_channels: int, out_channels: int, kernel_size: int, stride: int = 1, padding: int = 0,
+    dilation: int = 1,
+) -> nn.Sequential:
+    """:func:`conv_bn` followed by a ReLU (names ``<i>.0.0`` conv, ``<i>.0.1`` BN)."""
+    return nn.Sequential(
+        conv_bn(in_channels, out_channels, kernel_size, stride, padding, dilation),
+        nn.ReLU(inplace=True),
+    )
+
+
+def conv_bn_3d(
+    in_channels: int, out_channels: int, kernel_size: int, stride: int = 1, padding: int = 0
+) -> nn.Sequential:
+    """Conv3d (no bias) + BatchNorm3d."""
+    return nn.Sequential(
+        nn.Conv3d(in_channels, out_channels, kernel_size, stride=stride, padding=padding,
+                  bias=False),
+        nn.BatchNorm3d(out_channels),
+    )
+
+
+def conv_bn_relu_3d(
+    in_channels: int, out_channels: int, kernel_size: int, stride: int = 1, padding: int = 0
+) -> nn.Sequential:
+    """:func:`conv_bn_3d` followed by a ReLU."""
+    return nn.Sequential(
+        conv_bn_3d(in_channels, out_channels, kernel_size, stride, padding),
+        nn.ReLU(inplace=True),
+    )
+
+
+def conv(
+    in_channels: int, out_channels: int, kernel_size: int, stride: int = 1, padding: int = 0
+) -> nn.Sequential:
+    """A Conv2d with bias, wrapped in a one-element Sequential (iResNet's ``conv2d``)."""
+    return nn.Sequential(
+        nn.Conv2d(in_channels, out_channels, kernel_size, stride=stride, padding=padding)
+    )
+
+
+def conv_relu(
+    in_channels: int, out_channels: int, kernel_size: int, stride: int = 1, padding: int = 0
+) -> nn.Sequential:
+    """:func:`conv` followed by a ReLU."""
+    return nn.Sequential(
+        conv(in_channels, out_channels, kernel_size, stride, padding), nn.ReLU(inplace=True)
+    )
+
+
+# -- input checks ---------------------------------------------------------------------------
+def check_stereo_pair(
+    left: Tensor, right: Tensor, multiple: int, network: str, minimum: int = 0
+) -> None:
+    """Check a pair for a backbone: B x 3 x H x W floats, same shape, H and W multiples
+    of ``multiple`` and at least ``minimum``.
+
+    Raises:
+        ValueError: naming the network, the shapes, and the size it needs.
+    """
+    for view, image in (("left", left), ("right", right)):
+        if image.dim() != 4 or image.shape[1] != 3:
+            raise ValueError(
+                f"{network}: the {view} image must be B x 3 x H x W, got {tuple(image.shape)}"
+            )
+        if not image.is_floating_point():
+            raise ValueError(f"{network}: the {view} image must be float in [0, 1], "
+                             f"got {image.dtype}")
+    if left.shape != right.shape:
+        raise ValueError(f"{network}: left and right images differ in shape: "
+                         f"{tuple(left.shape)} vs {tuple(right.shape)}")
+    height, width = left.shape[-2:]
+    if height % multiple or width % multiple:
+        raise ValueError(
+            f"{network} needs H and W that are multiples of {multiple}, got {height} x {width}"
+            f"; pad the pair (e.g. to {-(-height // multiple) * multiple} x "
+            f"{-(-width // multiple) * multiple}) and crop the prediction back"
+        )
+    if height < minimum or width < minimum:
+        raise ValueError(f"{network} needs H and W of at least {minimum}, got {height} x {width}")
+
+
+def check_max_disp(max_disp: int, multiple: int, network: str) -> int:
+    """``max_disp`` as an int, checked to be a positive multiple of ``multiple``."""
+    if int(max_disp) != max_disp or max_disp <= 0 or max_disp % multiple:
+        raise ValueError(f"{network} needs max_disp a positive multiple of {multiple}, "
+                         f"got {max_disp}")
+    return int(max_disp)
+
+
+def check_loss_weights(
+    loss_weights: object, default: tuple[float, ...], network: str
+) -> tuple[float, ...]:
+    """The per-output loss weights (coarse to fine), one per training output."""
+    weights = default if loss_weights is None else tuple(float(w) for w in loss_weights)
+    if len(weights) != len(default):
+        raise ValueError(f"{network} returns {len(default)} maps in training; got "
+                         f"{len(weights)} loss weights {list(weights)}")
+    return weights
+
+
+# -- cost volumes ---------------------------------------------------------------------------
+def _right_windows(right: Tensor, d_min: int, d_max: int) -> Tensor:
+    """Strided view B x C x H x W x K of the right features at ``x - d``, d = d_max .. d_min.
+
+    Window ``k`` at column ``x`` holds ``right[..., x - (d_max - k)]``, zero outside the image;
+    K = d_max - d_min + 1 and ``d_min <= 0 <= d_max``. One padded copy of ``right`` backs the
+    view: padded column ``p`` holds ``right[p - d_max]``, and window ``x`` starts at ``p = x``.
+    """
+    padded = F.pad(right, (d_max, -d_min))
+    return padded.unfold(3, d_max - d_min + 1, 1)
+
+
+def concat_volume(
+    left: Tensor, right: Tensor, num_disp: int, out: Tensor | None = None
+) -> Tensor:
+    """Concatenation cost volume (PSMNet, GwcNet).
+
+    Args:
+        left: B x C x H x W left features.
+        right: B x C x H x W right features.
+        num_disp: D, the number of disparities 0 .. D-1 (in feature pixels).
+        out: optional B x 2C x D x H x W tensor to fill (e.g. channels of a larger volume);
+            every element is written.
+
+    Returns:
+        B x 2C x D x H x W (``out`` when given): ``[:, :C, d, y, x] = left[:, :, y, x]`` and
+        ``[:, C:, d, y, x] = right[:, :, y, x - d]`` where ``x >= d``, zeros elsewhere.
+    """
+    batch, channels, height, width = left.shape
+    if out is None:
+        out = left.new_empty(batch, 2 * channels, num_disp, height, width)
+    x = torch.arange(width, device=left.device)
+    d = torch.arange(num_disp, device=left.device)
+    inside = (x[None, :] >= d[:, None]).to(left.dtype).view(1, 1, num_disp, 1, width)
+    out[:, :channels] = left.unsqueeze(2) * inside
+    # Windows run d = D-1 .. 0 (zeros where x < d); flip to 0 .. D-1 and put D before H, W.
+    out[:, channels:] = _right_windows(right, 0, num_disp - 1).flip(-1).permute(0, 1, 4, 2, 3)
+    return out
+
+
+def groupwise_correlation_volume(
+    left: Tensor, right: Tensor, num_disp: int, num_groups: int,
+    chunk_elements: int = CHUNK_ELEMENTS, out: Tensor | None = None,
+) -> Tensor:
+    """Group-wise correlation volume (GwcNet).
+
+    The channels are split into ``num_groups`` groups of C / G; each group's entry is the mean
+    over its channels of ``left[c, y, x] * right[c, y, x - d]`` (0 where ``x < d``). Groups
+    are correlated a chunk at a time so that the products hold about ``chunk_elements``.
+
+    Args:
+        left: B x C x H x W left features.
+        right: B x C x H x W right features.
+        num_disp: D, disparities 0 .. D-1.
+        num_groups: G, which must divide C.
+        chunk_elements: bound on the elements of one chunk of products.
+        out: optional B x G x D x H x W tensor to fill (e.g. channels of a larger volume);
+            every element is written.
+
+    Returns:
+        B x G x D x H x W (``out`` when given).
+    """
+    batch, channels, height, width = left.shape
+    if channels % num_groups:
+        raise ValueError(f"{channels} feature channels do not split into {num_groups} groups")
+    per_group = channels // num_groups
+    if out is None:
+        out = left.new_empty(batch, num_groups, num_disp, height, width)
+    groups = max(1, chunk_elements // max(1, batch * per_group * height * width * num_disp))
+    # Split the inputs, not one big window view: the backward of a split is one concatenation,
+    # where slices of a shared view would each allocate a zero gradient of the whole view.
+    pairs = zip(left.split(groups * per_group, 1), right.split(groups * per_group, 1))
+    for g0, (left_part, right_part) in zip(range(0, num_groups, groups), pairs):
+        product = left_part.unsqueeze(-1) * _right_windows(right_part, 0, num_disp - 1)
+        mean = product.view(batch, -1, per_group, height, width, num_disp).mean(2)
+        # Windows run d = D-1 .. 0: flip, and put D before H, W, in one copy into ``out``.
+        out[:, g0:g0 + mean.shape[1]] = mean.flip(-1).permute(0, 1, 4, 2, 3)
+    return out
+
+
+def horizontal_correlation(
+    left: Tensor, right: Tensor, radius: int, chunk_elements: int = CHUNK_ELEMENTS
+) -> Tensor:
+    """1-D correlation along rows (iResNet's correlation layer), zero-padded.
+
+    Args:
+        left: B x C x H x W left features.
+        right: B x C x H x W right features.
+        radius: r; offsets -r .. r.
+        chunk_elements: bound on the elements of one chunk of products (rows are chunked).
+
+    Returns:
+        B x (2r+1) x H x W whose channel ``k`` is the mean over channels of
+        ``left[c, y, x] * right[c, y, x + k - r]`` (so channel ``k`` is disparity ``r - k``).
+    """
+    batch, channels, height, width = left.shape
+    span = 2 * radius + 1
+    rows = max(1, chunk_elements // max(1, batch * channels * width * span))
+    # Chunks of rows of both inputs (see groupwise_correlation_volume on splitting);
+    # window k at x reads right column x - r + k, i.e. disparity r - k.
+    parts = [
+        (left_part.unsqueeze(-1) * _right_windows(right_part, -radius, radius)).mean(1)
+        for left_part, right_part in zip(left.split(rows, 2), right.split(rows, 2))
+    ]
+    corr = parts[0] if len(parts) == 1 else torch.cat(parts, 1)
+    return corr.permute(0, 3, 1, 2).contiguous()
+
+
+# -- disparity head -------------------------------------------------------------------------
+def disparity_regression(scores: Tensor) -> Tensor:
+    """Soft-argmin: the expected disparity under softmax(scores) over 0 .. D-1.
+
+    The networks learn scores (higher = better match); soft-argmin of costs is the same with
+    scores = -costs.
+
+    Args:
+        scores: B x D x H x W.
+
+    Returns:
+        B x 1 x H x W, sum_d d * softmax(scores)_d.
+    """
+    prob = F.softmax(scores, dim=1)
+    values = torch.arange(scores.shape[1], dtype=scores.dtype, device=scores.device)
+    return (prob * values.view(1, -1, 1, 1)).sum(1, keepdim=True)
+
+
+def regress_full_resolution(cost: Tensor, max_disp: int, height: int, width: int) -> Tensor:
+    """PSMNet's head: a coarse volume of scores, upsampled, then soft-argmin at full size.
+
+    Args:
+        cost: B x 1 x D' x H' x W' scores from the 3-D aggregation (at 1/4 resolution).
+        max_disp: disparities 0 .. max_disp - 1 at full resolution.
+        height, width: the input size.
+
+    Returns:
+        B x 1 x height x width disparities in input pixels.
+    """
+    # Trilinear with align_corners=True, as both original repositories do.
+    full = F.interpolate(cost, size=[max_disp, height, width], mode="trilinear",
+                         align_corners=True)
+    return disparity_regression(full.squeeze(1))
+
+
+def upsample_disparity(disparity: Tensor, height: int, width: int) -> Tensor:
+    """Bilinear upsampling (align_corners=True) of a map whose values are already in pixels."""
+    if disparity.shape[-2:] == (height, width):
+        return disparity
+    return F.interpolate(disparity, size=[height, width], mode="bilinear", align_corners=True)
+
+
+# -- warping --------------------------------------------------------------------------------
+def warp_horizontal(
+    image: Tensor, disparity: Tensor, align_corners: bool = True, padding_mode: str = "zeros"
+) -> Tensor:
+    """Sample ``image`` at ``(x - disparity, y)`` with ``grid_sample`` (bilinear).
+
+    The sampling positions are normalised as the authors' ``image_warp`` does,
+    ``2 * x / (W - 1) - 1``, which is exact for ``align_corners=True``: the output at ``x`` is
+    the image at ``x - d``. With ``align_corners=False`` the same normalisation lands on
+    ``(x - d) * W / (W - 1) - 0.5`` (and ``y * H / (H - 1) - 0.5``): what that code computes
+    on PyTorch >= 1.3, whose default flag changed; the released iResNet weights come from
+    PyTorch 1.0.1, i.e. ``True``.
+
+    Args:
+        image: B x C x H x W, the view to sample (e.g. the right features).
+        disparity: B x 1 x H x W, pixels of the target (left) view.
+        align_corners: passed to ``grid_sample``.
+        padding_mode: ``grid_sample``'s padding mode (zeros outside the image by default).
+
+    Returns:
+        B x C x H x W.
+    """
+    batch, _, height, width = image.shape
+    if height < 2 or width < 2:
+        raise ValueError(f"warping needs H, W >= 2, got {height} x {width}")
+    xs = torch.arange(width, dtype=image.dtype, device=image.device).view(1, 1, width)
+    ys = torch.arange(height, dtype=image.dtype, device=image.device).view(1, height, 1)
+    gx = (xs - disparity[:, 0]) * (2.0 / (width - 1)) - 1.0
+    gy = (ys * (2.0 / (height - 1)) - 1.0).expand_as(gx)
+    grid = torch.stack((gx, gy), dim=-1)
+    return F.grid_sample(image, grid, mode="bilinear", padding_mode=padding_mode,
+                         align_corners=align_corners)
+
+
+def init_msra_(module: nn.Module) -> None:
+    """The initialisation of PSMNet, GwcNet and iResNet: N(0, 2 / (k^2 * out)) convolutions.
+
+    Plain (not transposed) Conv2d/Conv3d weights get the normal draw and zero bias; batch
+    norms get weight 1, bias 0; transposed convolutions keep PyTorch's default, as there.
+    """
+    for m in module.modules():
+        if type(m) in (nn.Conv2d, nn.Conv3d):
+            fan_out = m.out_channels
+            for k in m.kernel_size:
+                fan_out *= k
+            nn.init.normal_(m.weight, 0.0, (2.0 / fan_out) ** 0.5)
+            if m.bias is not None:
+                nn.init.zeros_(m.bias)
+        elif isinstance(m, nn.modules.batchnorm._BatchNorm):
+            nn.init.ones_(m.weight)
+            nn.init.zeros_(m.bias)

@@ -1,0 +1,131 @@
+"""Load backbone weights: the authors' released checkpoints, revlight's, or a state_dict.
+
+Three formats are recognised, by their keys:
+
+- the authors' release (FilippoAleotti/Reversing): ``{"epoch", "state_dict", "optimizer"}``
+  whose ``state_dict`` comes from an ``nn.DataParallel`` model: every key ``module.<name>``;
+- a revlight Lightning checkpoint: ``{"state_dict": {"backbone.<name>": ...}, ...}``, the
+  training module holding the network as ``self.backbone`` (other entries are ignored);
+- a plain state_dict ``{<name>: tensor}`` (optionally with DataParallel's ``module.``).
+
+Name conversion. revlight's backbones carry the original module names (PSMNet's
+``feature_extraction.*``, ``dres*``, ``classif*``; GwcNet's likewise plus ``redir*``;
+iResNet's ``stem_block``, ``disparity_estimation``, ``disparity_refinement``; Stereodepth's
+``encoder.encoder.*`` and ``decoder.decoder.<i>``), so once the prefixes above are removed
+the conversion is the identity for all four. One tolerance: BatchNorm's
+``num_batches_tracked`` counters (absent from checkpoints of PyTorch < 0.4.1) are filled with
+0 when missing.
+
+Files are read with ``torch.load(path, map_location="cpu", weights_only=True)``: nothing in a
+checkpoint is executed.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping
+from pathlib import Path
+
+import torch
+from torch import Tensor, nn
+
+from revlight.data.io import DataError
+
+_DATA_PARALLEL = "module."
+_LIGHTNING = "backbone."
+#: How many names an error lists before "... and N more".
+_SHOWN = 8
+
+
+def read_state_dict(path: str | os.PathLike) -> dict[str, Tensor]:
+    """The backbone's tensors in a checkpoint file, prefixes (``module.``, ``backbone.``) removed.
+
+    Raises:
+        DataError: the file is missing, unreadable, or holds no tensors.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise DataError(path, "no such checkpoint file")
+    try:
+        checkpoint = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:  # a pickle that is not plain weights, a truncated file, ...
+        raise DataError(path, f"cannot be read as a weights-only checkpoint: {exc}") from exc
+    if not isinstance(checkpoint, Mapping):
+        raise DataError(path, f"holds a {type(checkpoint).__name__}, not a checkpoint dict")
+    state = checkpoint.get("state_dict", checkpoint)
+    if not isinstance(state, Mapping):
+        raise DataError(path, f"its 'state_dict' is a {type(state).__name__}, not a dict")
+    tensors = {k: v for k, v in state.items() if isinstance(k, str) and isinstance(v, Tensor)}
+    if not tensors:
+        raise DataError(path, "holds no tensors (expected a state_dict, the authors' "
+                        "{'state_dict': {'module.<name>': tensor}} or a revlight checkpoint)")
+    if any(k.startswith(_LIGHTNING) for k in tensors):
+        # A revlight training checkpoint: the network's tensors only, not the module's others.
+        tensors = {k[len(_LIGHTNING):]: v for k, v in tensors.items() if k.startswith(_LIGHTNING)}
+    if all(k.startswith(_DATA_PARALLEL) for k in tensors):
+        tensors = {k[len(_DATA_PARALLEL):]: v for k, v in tensors.items()}
+    return tensors
+
+
+def _listing(keys: list[str]) -> str:
+    shown = ", ".join(keys[:_SHOWN])
+    return shown + (f" ... and {len(keys) - _SHOWN} more" if len(keys) > _SHOWN else "")
+
+
+def load_state_dict_checked(
+    model: nn.Module, state: Mapping[str, Tensor], path: str | os.PathLike, name: str
+) -> None:
+    """``model.load_state_dict(state)``, strict, with an error that names what does not fit.
+
+    Raises:
+        DataError: naming ``path``, the backbone, the missing and unexpected keys and the
+            shape mismatches (checkpoint vs model).
+    """
+    expected = model.state_dict()
+    state = dict(state)
+    for key, value in expected.items():
+        if key.endswith("num_batches_tracked") and key not in state:
+            state[key] = torch.zeros_like(value)
+    missing = [k for k in expected if k not in state]
+    unexpected = [k for k in state if k not in expected]
+    mismatched = [
+        f"{k}: checkpoint {list(state[k].shape)} vs model {list(v.shape)}"
+        for k, v in expected.items() if k in state and state[k].shape != v.shape
+    ]
+    problems = []
+    if missing:
+        problems.append(f"{len(missing)} missing key(s): {_listing(missing)}")
+    if unexpected:
+        problems.append(f"{len(unexpected)} unexpected key(s): {_listing(unexpected)}")
+    if mismatched:
+        problems.append(f"{len(mismatched)} shape mismatch(es): {_listing(mismatched)}")
+    if problems:
+        raise DataError(path, f"does not fit backbone '{name}': " + "; ".join(problems))
+    model.load_state_dict(state, strict=True)
+
+
+def load_backbone(name: str, path: str | os.PathLike, **kwargs: object) -> nn.Module:
+    """Build backbone ``name`` and load its weights from ``path``; returned in eval mode.
+
+    Args:
+        name: a registered backbone (``psmnet``, ``gwcnet``, ``iresnet``, ``stereodepth``,
+            or a plugin's).
+        path: the authors' released checkpoint, a revlight checkpoint, or a state_dict file.
+        **kwargs: the backbone's constructor arguments (e.g. ``max_disp=192``).
+
+    Returns:
+        The network in eval mode, on the CPU (move it with ``.to(device)``).
+
+    Raises:
+        DataError: the file cannot be read or its tensors do not fit the network.
+
+    Example::
+
+        net = revlight.load_backbone("psmnet", "psmnet_kitti.tar", max_disp=192)
+        disparity = net(left, right)[0]          # B x 1 x H x W
+    """
+    import revlight
+
+    model = revlight.build("backbone", name, **kwargs)
+    load_state_dict_checked(model, read_state_dict(path), path, name)
+    return model.eval()

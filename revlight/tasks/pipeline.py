@@ -1,0 +1,176 @@
+"""``task=pipeline``: the stages an experiment lists, each cached under a key of its inputs.
+
+Stages, in data-flow order: ``proxies`` -> ``train_mcn`` -> ``distill`` -> ``train_stereo``
+-> ``evaluate`` (an experiment lists any subset, e.g. a prefix for Table 1's proxy rows).
+Each runs the task of the same name on the composed config with
+
+- ``task`` replaced by that task's own settings (``conf/task/<stage>.yaml``),
+- the experiment's ``task.settings.<stage>`` merged in (a part of the whole config, such as
+  ``{trainer: {max_steps: 800}}`` or ``{data: {split: testing}}``; its ``task`` part sets the
+  stage's task settings),
+- its inputs wired from the stages before it (``proxies``, ``ckpt``),
+- ``output_dir`` = ``<output_dir>/<stage>-<key>``, where ``key`` hashes the parts of the
+  config the stage reads and the keys of the stages it reads from.
+
+A stage whose folder holds ``stage.json`` with its key is finished and skipped; a changed
+setting changes the key of its stage and of every stage after it, which then run in new
+folders (older results stay); an interrupted stage reruns in its folder, where its task
+resumes (per frame for proxies and distill, from ``last.ckpt`` for training). The final
+evaluation's table is printed and written to ``<output_dir>/metrics.json`` and ``.md``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import time
+from pathlib import Path
+from typing import Any
+
+from omegaconf import DictConfig, OmegaConf
+
+from revlight.data.io import atomic_write_text
+from revlight.tasks.common import output_dir, write_metrics
+
+log = logging.getLogger("revlight")
+
+STAGES = ("proxies", "train_mcn", "distill", "train_stereo", "evaluate")
+#: The top-level config keys each stage reads (besides its task settings and its inputs).
+READS = {
+    "proxies": ("data", "proxy", "seed"),
+    "train_mcn": ("data", "completion", "trainer", "seed"),
+    "distill": ("data", "consensus", "seed"),
+    "train_stereo": ("data", "backbone", "loss", "trainer", "seed"),
+    "evaluate": ("data",),
+}
+#: What ``train_stereo`` learns from: ``consensus`` (distill's output), ``proxies`` (the
+#: proxies stage's), or a source computed per batch (``lidar``, ``gt``), or none (``photo``).
+SUPERVISION = ("consensus", "proxies", "lidar", "lidar_filtered", "gt", "photo")
+STAGE_FILE = "stage.json"
+
+
+def task_settings(stage: str) -> DictConfig:
+    """A task's own settings, ``conf/task/<stage>.yaml``."""
+    return _group_config("task", stage)
+
+
+def stage_config(cfg: DictConfig, stage: str, settings: dict[str, Any]) -> DictConfig:
+    """The config a stage's task runs with (before its inputs and output_dir are set).
+
+    The ``evaluate`` stage reads the dataset config ``test_data`` names, when set (the
+    cross-dataset experiments), instead of ``data``.
+    """
+    node = OmegaConf.to_container(cfg, resolve=False)
+    node.pop("hydra", None)
+    node["task"] = OmegaConf.to_container(task_settings(stage), resolve=False)
+    if stage == "evaluate" and cfg.get("test_data"):
+        node["data"] = OmegaConf.to_container(_group_config("data", str(cfg.test_data)), resolve=False)
+        settings = {k: v for k, v in (settings or {}).items() if k != "data"}
+    out = OmegaConf.create(node)
+    if settings:
+        OmegaConf.set_struct(out, False)
+        out = OmegaConf.merge(out, settings)
+    return out
+
+
+def stage_key(stage_cfg: DictConfig, stage: str, upstream: dict[str, str]) -> str:
+    """A short hash of what the stage reads: its task settings, the keys it reads, and the
+    keys of the stages it reads from."""
+    resolved = OmegaConf.to_container(stage_cfg, resolve=True)
+    reads = {k: resolved.get(k) for k in READS[stage]}
+    reads["task"] = resolved["task"]
+    if stage == "train_stereo" and resolved.get("proxies") is None:
+        reads["proxy"] = resolved.get("proxy")
+    blob = json.dumps({"stage": stage, "reads": reads, "upstream": upstream}, sort_keys=True,
+                      default=str)
+    return hashlib.sha256(blob.encode()).hexdigest()[:10]
+
+
+def pipeline(cfg: Any) -> dict[str, Any]:
+    """The task: run ``task.stages`` in order, reusing finished ones."""
+    from revlight.app import run
+    from revlight.metrics import format_table
+
+    out = output_dir(cfg)
+    stages = list(cfg.task.stages)
+    unknown = [s for s in stages if s not in STAGES]
+    if unknown:
+        raise ValueError(f"unknown pipeline stage(s) {unknown}; known: {', '.join(STAGES)}")
+    stages = [s for s in STAGES if s in stages]  # data-flow order
+    supervision = str(cfg.task.supervision)
+    if supervision not in SUPERVISION:
+        raise ValueError(f"unknown supervision '{supervision}'; known: {', '.join(SUPERVISION)}")
+    all_settings = OmegaConf.to_container(cfg.task.get("settings") or {}, resolve=False)
+    keys: dict[str, str] = {}
+    folders: dict[str, Path] = {}
+    results: dict[str, Any] = {}
+    for stage in stages:
+        scfg = stage_config(cfg, stage, all_settings.get(stage) or {})
+        upstream: dict[str, str] = {}
+        if stage in ("train_mcn", "distill") or (stage == "train_stereo" and supervision in ("consensus", "proxies")):
+            upstream["proxies"] = _need(keys, "proxies", stage)
+            scfg.proxies = str(folders["proxies"] / "proxies")
+        if stage == "distill":
+            upstream["train_mcn"] = _need(keys, "train_mcn", stage)
+            scfg.ckpt = str(folders["train_mcn"] / "checkpoints" / "last.ckpt")
+        if stage == "train_stereo":
+            if supervision == "consensus":
+                upstream["distill"] = _need(keys, "distill", stage)
+                scfg.proxies = str(folders["distill"] / "consensus")
+            elif supervision in ("lidar", "lidar_filtered", "gt"):
+                scfg.proxies = None
+                scfg.proxy = _group_config("proxy", supervision)  # its ${matcher} resolves in scfg
+            elif supervision == "photo":
+                scfg.proxies = None
+                scfg.loss = {"name": "photo", "alpha": 0.85, "smooth_weight": 0.001}
+        if stage == "evaluate":
+            upstream["train_stereo"] = _need(keys, "train_stereo", stage)
+            scfg.ckpt = str(folders["train_stereo"] / "checkpoints" / "last.ckpt")
+            scfg.predictions = None
+        key = stage_key(scfg, stage, upstream)
+        folder = out / f"{stage}-{key}"
+        keys[stage], folders[stage] = key, folder
+        scfg.output_dir = str(folder)
+        marker = folder / STAGE_FILE
+        if marker.is_file() and json.loads(marker.read_text()).get("key") == key:
+            log.info("pipeline: %s is done (%s), reused", stage, folder)
+            results[stage] = json.loads(marker.read_text()).get("result")
+            continue
+        log.info("pipeline: running %s in %s", stage, folder)
+        start = time.perf_counter()
+        result = run(scfg)
+        seconds = time.perf_counter() - start
+        folder.mkdir(parents=True, exist_ok=True)
+        atomic_write_text(marker, json.dumps(
+            {"key": key, "stage": stage, "seconds": round(seconds, 1), "upstream": upstream,
+             "config": OmegaConf.to_container(scfg, resolve=True), "result": result},
+            indent=2, sort_keys=True, default=str) + "\n")
+        results[stage] = result
+    final = next((results[s] for s in ("evaluate", "distill", "proxies") if isinstance(results.get(s), dict)
+                  and "noc" in results[s]), None)
+    if final is not None:
+        table = format_table(final)
+        write_metrics(out, final, table)
+        name = cfg.get("experiment_name") or "pipeline"
+        print(f"\n{name}: {' -> '.join(stages)} in {out}\n\n{table}")
+    return {"stages": {s: str(folders[s]) for s in stages}, "metrics": final}
+
+
+def _need(keys: dict[str, str], stage: str, by: str) -> str:
+    if stage not in keys:
+        raise ValueError(f"pipeline stage '{by}' needs the '{stage}' stage before it; add it to "
+                         f"task.stages")
+    return keys[stage]
+
+
+def _group_config(group: str, name: str) -> DictConfig:
+    """Option ``name`` of config group ``group`` (revlight's own, or a plugin's conf/)."""
+    import revlight.conf
+    from revlight import plugins
+
+    for root in [Path(revlight.conf.__file__).parent] + [conf for _, conf in plugins.conf_dirs()]:
+        path = Path(root) / group / f"{name}.yaml"
+        if path.is_file():
+            return OmegaConf.load(path)
+    raise ValueError(f"no {group} config '{name}'")

@@ -1,0 +1,78 @@
+"""``task=train_stereo``: train a stereo backbone on proxies.
+
+Reads ``data`` (the training split), ``backbone``, ``loss`` (``proxy`` or ``photo``) and the
+supervision: ``proxies=DIR`` (a folder of ``<id>.png``: traditional, consensus or LiDAR
+proxies written by an earlier task; ``proxies_right=DIR`` adds right-view proxies, which the
+flip-and-swap augmentation needs) or, without files, the ``proxy`` source computed per batch
+(``proxy=gt``, ``proxy=lidar``, or a matcher and filter on the crop). Writes
+``output_dir/checkpoints/last.ckpt`` and resumes from it; validates on ``task.val_split``
+where it has ground truth.
+"""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+from typing import Any
+
+from omegaconf import OmegaConf
+
+from revlight.data.io import DataError
+from revlight.data.module import StereoDataModule
+from revlight.tasks.common import output_dir
+from revlight.tasks.training import CHECKPOINTS, build_trainer, resume_checkpoint
+
+log = logging.getLogger("revlight")
+
+
+def _container(node: Any) -> Any:
+    return OmegaConf.to_container(node, resolve=True) if node is not None else None
+
+
+def train_stereo(cfg: Any) -> dict[str, Any]:
+    """The task: fit ``backbone`` on ``data`` with ``loss`` and the proxies."""
+    import lightning as L
+
+    from revlight.backbones.module import StereoModule
+
+    out = output_dir(cfg)
+    if cfg.get("backbone") is None:
+        raise ValueError("task=train_stereo needs a backbone (backbone=psmnet, gwcnet, iresnet, "
+                         "stereodepth)")
+    t = cfg.task
+    proxies = cfg.get("proxies")
+    for folder in (proxies, t.proxies_right):
+        if folder is not None and not Path(folder).is_dir():
+            raise DataError(Path(folder), "proxy folder not found")
+    loss = _container(cfg.get("loss")) or {"name": "proxy"}
+    source = None if proxies is not None or loss["name"] == "photo" else _container(cfg.proxy)
+    L.seed_everything(int(cfg.seed), workers=True, verbose=False)
+    module = StereoModule(backbone=_container(cfg.backbone), loss=loss, proxy=source,
+                          lr=float(t.lr), lr_milestones=tuple(int(m) for m in t.lr_milestones),
+                          lr_factor=float(t.lr_factor))
+    val_split = t.val_split if t.val_split is not None else cfg.data.get("val_split")
+    data_cfg = cfg.data.copy()
+    OmegaConf.set_struct(data_cfg, False)
+    data_cfg.val_split = val_split
+    # flip-and-swap needs right-view labels; image reconstruction needs none
+    flip = "stereo" if t.proxies_right is not None or loss["name"] == "photo" else "none"
+    data = StereoDataModule(data_cfg, flip=flip if float(t.flip_p) > 0 else "none",
+                            proxies=proxies, proxies_right=t.proxies_right,
+                            flip_p=float(t.flip_p), batch_size=t.batch_size, crop=t.crop,
+                            num_workers=t.num_workers)
+    trainer = build_trainer(cfg, out, checkpoint_every=int(t.checkpoint_every),
+                            limit_val_batches=t.val_frames if val_split is not None else 0)
+    trainer.fit(module, datamodule=data, ckpt_path=resume_checkpoint(out, bool(t.resume)))
+    last = out / CHECKPOINTS / "last.ckpt"
+    # The periodic saves may stop short of the last step (max_steps inside an epoch); every
+    # rank calls this, Lightning writes it once.
+    trainer.save_checkpoint(last)
+    metrics = {k: float(v) for k, v in trainer.callback_metrics.items()}
+    supervision = (f"proxies {proxies}" if proxies else f"proxy={source['name']}" if source
+                   else f"loss={loss['name']}")
+    print(f"{cfg.backbone.name} trained for {trainer.global_step} steps on "
+          f"{len(data.train_set)} frames ({supervision}); checkpoint {last}")
+    shown = {k: v for k, v in metrics.items() if k.startswith("val/")}
+    if shown:
+        print("\n".join(f"  {k}: {v:.3f}" for k, v in sorted(shown.items())))
+    return {"checkpoint": str(last), "steps": int(trainer.global_step), **metrics}

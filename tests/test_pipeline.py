@@ -1,0 +1,111 @@
+"""task=pipeline: every experiment runs on tiny data; reruns reuse, changes rerun what depends
+on them, and an interrupted pipeline resumes without redoing or losing finished work."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import pytest
+
+import revlight
+from revlight.app import run
+
+EXPERIMENTS = sorted(p.stem for p in (Path(__file__).resolve().parents[1] / "conf" / "experiment").glob("*.yaml"))
+
+
+def fast(root, out):
+    """Tiny synthetic data and a fast-dev schedule."""
+    return [f"data.root={root}", "data.n_train=2", "data.n_test=1", "data.height=64",
+            "data.width=128", "data.loader.num_workers=0", "data.loader.crop=[64,128]",
+            "data.max_disp=48", "data.schedule.mcn_steps=1", "data.schedule.mcn_width=0.25",
+            "data.schedule.stereo_steps=1", "consensus.n=2", "matcher.max_disp=48",
+            "trainer.accelerator=cpu", "logger=none", "test_data=null", f"output_dir={out}"]
+
+
+def stage_dirs(out):
+    return {p.name.split("-")[0]: p for p in Path(out).iterdir() if (p / "stage.json").is_file()}
+
+
+@pytest.fixture(scope="module")
+def shared(tmp_path_factory):
+    return tmp_path_factory.mktemp("pipeline")
+
+
+@pytest.mark.parametrize("experiment", EXPERIMENTS)
+def test_every_experiment_runs(experiment, shared):
+    # One output folder for all: experiments that share a stage's inputs share its result.
+    out = shared / "out"
+    cfg = revlight.compose([f"+experiment={experiment}", *fast(shared / "synth", out)])
+    result = run(cfg)
+    stages = list(cfg.task.stages)
+    assert sorted(result["stages"]) == sorted(stages)
+    metrics = result["metrics"]
+    assert metrics is not None and "noc" in metrics
+    if "evaluate" in stages:
+        assert 0 <= metrics["noc"]["d1"] <= 100
+
+
+def test_rerun_reuses_and_a_change_reruns_only_what_depends_on_it(tmp_path):
+    out = tmp_path / "out"
+    base = ["+experiment=stereodepth_mcn_bmw", *fast(tmp_path / "synth", out)]
+    first = run(revlight.compose(base))
+    stamps = {s: os.stat(Path(d) / "stage.json").st_mtime_ns for s, d in first["stages"].items()}
+    assert json.loads((out / "metrics.json").read_text())["noc"]["epe"] == pytest.approx(first["metrics"]["noc"]["epe"])
+    again = run(revlight.compose(base))
+    assert again["stages"] == first["stages"]
+    assert {s: os.stat(Path(d) / "stage.json").st_mtime_ns for s, d in again["stages"].items()} == stamps
+    changed = run(revlight.compose([*base, "consensus.gamma=2.0"]))
+    for stage in ("proxies", "train_mcn"):
+        assert changed["stages"][stage] == first["stages"][stage]
+    for stage in ("distill", "train_stereo", "evaluate"):
+        assert changed["stages"][stage] != first["stages"][stage]
+    assert Path(first["stages"]["distill"]).is_dir()  # the earlier result is kept
+
+
+def test_an_interrupted_pipeline_resumes(tmp_path, monkeypatch):
+    from revlight.consensus import Consensus
+
+    out = tmp_path / "out"
+    base = ["+experiment=mcn_bmw_arc", *fast(tmp_path / "synth", out)]
+    calls = {"n": 0}
+    original = Consensus.__call__
+
+    def dies_on_the_second_frame(self, *args, **kwargs):
+        calls["n"] += 1
+        if calls["n"] == 2:
+            raise RuntimeError("power cut")
+        return original(self, *args, **kwargs)
+
+    monkeypatch.setattr(Consensus, "__call__", dies_on_the_second_frame)
+    with pytest.raises(RuntimeError, match="power cut"):
+        run(revlight.compose(base))
+    done = stage_dirs(out)
+    assert set(done) == {"proxies", "train_mcn"}  # distill did not finish
+    distill_dir = next(p for p in out.iterdir() if p.name.startswith("distill-"))
+    written = sorted((distill_dir / "consensus").glob("*.png"))
+    assert len(written) == 1
+    stamps = {p: os.stat(p).st_mtime_ns for p in [*written, done["proxies"] / "stage.json",
+                                                  done["train_mcn"] / "checkpoints" / "last.ckpt"]}
+    monkeypatch.setattr(Consensus, "__call__", original)
+    result = run(revlight.compose(base))
+    assert Path(result["stages"]["distill"]) == distill_dir
+    assert len(list((distill_dir / "consensus").glob("*.png"))) == 2
+    assert {p: os.stat(p).st_mtime_ns for p in stamps} == stamps  # nothing redone or lost
+
+
+def test_cross_dataset_experiments_evaluate_on_their_test_data():
+    from revlight.tasks.pipeline import stage_config
+
+    cfg = revlight.compose(["+experiment=psmnet_mcn_bmw_middlebury", "output_dir=/tmp/unused"])
+    scfg = stage_config(cfg, "evaluate", {"data": {"split": "testing"}})
+    assert scfg.data.name == "middlebury" and scfg.data.split == "trainingQ"
+    assert stage_config(cfg, "train_stereo", {}).data.name == "synth"
+
+
+def test_unknown_stage_and_missing_inputs_are_named(tmp_path):
+    with pytest.raises(ValueError, match="unknown pipeline stage"):
+        run(revlight.compose(["task=pipeline", "task.stages=[proxies,trian_mcn]", f"output_dir={tmp_path}"]))
+    with pytest.raises(ValueError, match="needs the 'proxies' stage"):
+        run(revlight.compose(["task=pipeline", "task.stages=[train_mcn]", f"output_dir={tmp_path}"]))
