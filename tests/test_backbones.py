@@ -163,9 +163,9 @@ def test_reproduces_the_authors_code(name):
             points = [out[0, 0, 5, 7], out[0, 0, height // 2, width // 2],
                       out[0, 0, height - 3, width - 9]]
             actual = [out.mean().item(), out.std().item(), *(p.item() for p in points)]
-            # Last-bit differences (e.g. of the correlation's means) grow through train-mode
-            # batch statistics of one small volume: up to 5e-4 px for GwcNet.
-            tolerance = 1e-3 if mode == "train" else 1e-4
+            # Last-bit differences (the correlation's sums run in another order) grow through
+            # train-mode batch statistics of one small volume: up to 2e-3 px for GwcNet.
+            tolerance = 5e-3 if mode == "train" else 1e-4
             assert actual == pytest.approx([mean, std, *pixels], rel=0, abs=tolerance), mode
 
 
@@ -397,9 +397,11 @@ def naive_correlation(left, right, radius):
     return out
 
 
-def test_cost_volumes_against_loops():
+@pytest.mark.parametrize("width", [11, 12])  # one column block (11 is prime), or two of 6
+def test_cost_volumes_against_loops(width):
     g = torch.Generator().manual_seed(3)
-    left, right = torch.randn(2, 8, 3, 11, generator=g), torch.randn(2, 8, 3, 11, generator=g)
+    left = torch.randn(2, 8, 3, width, generator=g)
+    right = torch.randn(2, 8, 3, width, generator=g)
     torch.testing.assert_close(common.concat_volume(left, right, 5), naive_concat(left, right, 5))
     expected = naive_groupwise(left, right, 5, 4)
     torch.testing.assert_close(common.groupwise_correlation_volume(left, right, 5, 4), expected)
@@ -411,8 +413,8 @@ def test_cost_volumes_against_loops():
     torch.testing.assert_close(
         common.horizontal_correlation(left, right, 3, chunk_elements=1), expected)
     # Radius wider than the image: the far offsets read only zeros.
-    wide = common.horizontal_correlation(left, right, 12)
-    torch.testing.assert_close(wide, naive_correlation(left, right, 12))
+    wide = common.horizontal_correlation(left, right, 13)
+    torch.testing.assert_close(wide, naive_correlation(left, right, 13))
     assert wide[:, 0].abs().max() == 0 and wide[:, -1].abs().max() == 0
 
 

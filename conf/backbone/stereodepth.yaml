@@ -1,4 +1,4 @@
 # Stereodepth: monodepth2's ResNet-18 (not pretrained) on the stacked pair; H, W multiples of 32.
 name: stereodepth    # registered backbone (revlight)
-max_disp: 192        # disp = sigmoid(.) * max_disp, pixels (192 on KITTI)
+max_disp: ${oc.select:data.max_disp,192}  # disp = sigmoid(.) * max_disp, pixels (the dataset's; 192 on KITTI)
 loss_weights: [1, 1, 1]  # per output (1/4, 1/2, full): unpublished; monodepth2 weighs all alike

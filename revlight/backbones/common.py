@@ -2,9 +2,10 @@
 
 Conventions: features are ``B x C x H x W``; a disparity ``d`` compares the left pixel ``x``
 with the right pixel ``x - d``; positions that fall outside the right view contribute zeros,
-as in the authors' code. The volumes are built from strided views of one padded copy of the
-right features (``Tensor.unfold``), never by a Python loop over disparities; where the
-intermediate products would be large they are formed a bounded chunk at a time.
+as in the authors' code. No volume is built by a Python loop over disparities: the
+concatenation volume is a strided view of one padded copy of the right features
+(``Tensor.unfold``), and the correlations are blocked matrix products whose band of
+disparities is read as a strided view, a bounded chunk of rows at a time.
 
 The layer helpers return ``nn.Sequential`` nests shaped like the original repositories'
 helpers (``convbn`` = conv + BN, ``conv2d`` = a one-layer Sequential), so that the parameter
@@ -175,6 +176,67 @@ def concat_volume(
     return out
 
 
+def _block_width(width: int, span: int) -> int:
+    """The divisor of ``width`` closest to ``span`` (ties to the larger): the column block."""
+    divisors = [b for b in range(1, width + 1) if width % b == 0]
+    return min(divisors, key=lambda b: (abs(b - span), -b))
+
+
+def _banded_correlation(
+    left: Tensor, right: Tensor, d_min: int, d_max: int, num_groups: int, ascending: bool,
+    out: Tensor, chunk_elements: int,
+) -> Tensor:
+    """Fill ``out`` (B x G x K x H x W) with group-wise correlations over disparities.
+
+    ``out[:, g, j, y, x]`` is the mean over the channels of group ``g`` of
+    ``left[c, y, x] * right[c, y, x - d_j]`` (0 where ``x - d_j`` is outside), with
+    ``d_j = d_min + j`` if ``ascending`` else ``d_max - j``; ``d_min <= 0 <= d_max``.
+
+    The columns are cut into blocks of width ``Bw``; one batched matrix product per block
+    correlates its ``Bw`` left columns with the ``Bw + K - 1`` right columns they can see,
+    and the band of K disparities is read off the product as a strided view. That is about
+    (Bw + K - 1) / K times the multiply-adds of the direct sum, but runs as GEMMs instead of
+    a K-fold product tensor: several times faster and lighter, forward and backward. Rows
+    are done a chunk at a time so that the products hold about ``chunk_elements``.
+    """
+    batch, channels, height, width = left.shape
+    span = d_max - d_min + 1
+    per_group = channels // num_groups
+    block = _block_width(width, span)
+    blocks = width // block
+    seen = block + span - 1  # right columns one block of left columns meets
+    rows = max(1, chunk_elements // max(1, batch * num_groups * width * seen))
+    # The backward of a split is one concatenation (a slice of a shared tensor would
+    # allocate a zero gradient of the whole tensor per chunk).
+    for y0, (left_rows, right_rows) in zip(range(0, height, rows),
+                                           zip(left.split(rows, 2), right.split(rows, 2))):
+        h = left_rows.shape[2]
+        # B x G x h x blocks x Bw x C/G
+        lb = left_rows.view(batch, num_groups, per_group, h, blocks, block).permute(
+            0, 1, 3, 4, 5, 2)
+        # Padded column p holds right column p - d_max; block n sees p in [n Bw, n Bw + seen).
+        padded = F.pad(right_rows, (d_max, -d_min))
+        rb = padded.unfold(3, seen, block).view(batch, num_groups, per_group, h, blocks, seen)
+        rb = rb.permute(0, 1, 3, 4, 2, 5)  # B x G x h x blocks x C/G x seen
+        if ascending:
+            rb = rb.flip(-1)  # so that d ascends with the column of the product
+        product = torch.matmul(lb, rb).div_(per_group)  # B x G x h x blocks x Bw x seen
+        s = product.stride()
+        # Left column i of a block meets disparity d at product column i + d_max - d, or
+        # (flipped) seen - 1 - i - d_max + d: a band with strides (seen +- 1, 1).
+        if ascending:
+            band = product.as_strided(
+                (batch, num_groups, h, blocks, block, span), (*s[:4], seen - 1, 1),
+                product.storage_offset() + seen - 1 - d_max + d_min)
+        else:
+            band = product.as_strided(
+                (batch, num_groups, h, blocks, block, span), (*s[:4], seen + 1, 1),
+                product.storage_offset())
+        target = out[:, :, :, y0:y0 + h].unflatten(-1, (blocks, block))
+        target.copy_(band.permute(0, 1, 5, 2, 3, 4))
+    return out
+
+
 def groupwise_correlation_volume(
     left: Tensor, right: Tensor, num_disp: int, num_groups: int,
     chunk_elements: int = CHUNK_ELEMENTS, out: Tensor | None = None,
@@ -182,8 +244,8 @@ def groupwise_correlation_volume(
     """Group-wise correlation volume (GwcNet).
 
     The channels are split into ``num_groups`` groups of C / G; each group's entry is the mean
-    over its channels of ``left[c, y, x] * right[c, y, x - d]`` (0 where ``x < d``). Groups
-    are correlated a chunk at a time so that the products hold about ``chunk_elements``.
+    over its channels of ``left[c, y, x] * right[c, y, x - d]`` (0 where ``x < d``), computed
+    as blocked matrix products (see :func:`_banded_correlation`).
 
     Args:
         left: B x C x H x W left features.
@@ -200,19 +262,10 @@ def groupwise_correlation_volume(
     batch, channels, height, width = left.shape
     if channels % num_groups:
         raise ValueError(f"{channels} feature channels do not split into {num_groups} groups")
-    per_group = channels // num_groups
     if out is None:
         out = left.new_empty(batch, num_groups, num_disp, height, width)
-    groups = max(1, chunk_elements // max(1, batch * per_group * height * width * num_disp))
-    # Split the inputs, not one big window view: the backward of a split is one concatenation,
-    # where slices of a shared view would each allocate a zero gradient of the whole view.
-    pairs = zip(left.split(groups * per_group, 1), right.split(groups * per_group, 1))
-    for g0, (left_part, right_part) in zip(range(0, num_groups, groups), pairs):
-        product = left_part.unsqueeze(-1) * _right_windows(right_part, 0, num_disp - 1)
-        mean = product.view(batch, -1, per_group, height, width, num_disp).mean(2)
-        # Windows run d = D-1 .. 0: flip, and put D before H, W, in one copy into ``out``.
-        out[:, g0:g0 + mean.shape[1]] = mean.flip(-1).permute(0, 1, 4, 2, 3)
-    return out
+    return _banded_correlation(left, right, 0, num_disp - 1, num_groups, True, out,
+                               chunk_elements)
 
 
 def horizontal_correlation(
@@ -224,23 +277,15 @@ def horizontal_correlation(
         left: B x C x H x W left features.
         right: B x C x H x W right features.
         radius: r; offsets -r .. r.
-        chunk_elements: bound on the elements of one chunk of products (rows are chunked).
+        chunk_elements: bound on the elements of one chunk of products.
 
     Returns:
         B x (2r+1) x H x W whose channel ``k`` is the mean over channels of
         ``left[c, y, x] * right[c, y, x + k - r]`` (so channel ``k`` is disparity ``r - k``).
     """
-    batch, channels, height, width = left.shape
-    span = 2 * radius + 1
-    rows = max(1, chunk_elements // max(1, batch * channels * width * span))
-    # Chunks of rows of both inputs (see groupwise_correlation_volume on splitting);
-    # window k at x reads right column x - r + k, i.e. disparity r - k.
-    parts = [
-        (left_part.unsqueeze(-1) * _right_windows(right_part, -radius, radius)).mean(1)
-        for left_part, right_part in zip(left.split(rows, 2), right.split(rows, 2))
-    ]
-    corr = parts[0] if len(parts) == 1 else torch.cat(parts, 1)
-    return corr.permute(0, 3, 1, 2).contiguous()
+    batch, _, height, width = left.shape
+    out = left.new_empty(batch, 1, 2 * radius + 1, height, width)
+    return _banded_correlation(left, right, -radius, radius, 1, False, out, chunk_elements)[:, 0]
 
 
 # -- disparity head -------------------------------------------------------------------------

@@ -134,16 +134,9 @@ class MCNModule(L.LightningModule):
         self.val_metrics.update(pred, batch["gt"], gt_noc=batch.get("gt_noc"))
 
     def on_validation_epoch_end(self) -> None:
-        try:
-            results = self.val_metrics.compute()
-        except (ValueError, RuntimeError):  # nothing was validated
-            return
-        finally:
-            self.val_metrics.reset()
-        for region, values in results.items():
-            for key in VAL_KEYS:
-                if key in values:
-                    self.log(f"val/{region}_{key}", float(values[key]), sync_dist=False)
+        from revlight.tasks.training import log_validation
+
+        log_validation(self, self.val_metrics, VAL_KEYS)
 
     def configure_optimizers(self) -> Any:
         hp = self.hparams

@@ -20,7 +20,7 @@ from torch.utils.data import DataLoader, Subset
 from revlight.data.io import DataError
 from revlight.data.module import StereoDataModule, dataset_from_config
 from revlight.tasks.common import output_dir
-from revlight.tasks.training import CHECKPOINTS, build_trainer, resume_checkpoint
+from revlight.tasks.training import build_trainer, finish_training, resume_checkpoint
 
 log = logging.getLogger("revlight")
 
@@ -75,14 +75,4 @@ def train_mcn(cfg: Any) -> dict[str, Any]:
                             limit_val_batches=1.0 if val else 0)
     trainer.fit(module, train_dataloaders=data.train_dataloader(), val_dataloaders=val,
                 ckpt_path=resume_checkpoint(out, bool(t.resume)))
-    last = out / CHECKPOINTS / "last.ckpt"
-    # The periodic saves may stop short of the last step (max_steps inside an epoch); every
-    # rank calls this, Lightning writes it once.
-    trainer.save_checkpoint(last)
-    metrics = {k: float(v) for k, v in trainer.callback_metrics.items()}
-    print(f"MCN trained for {trainer.global_step} steps on {len(data.train_set)} frames; "
-          f"checkpoint {last}")
-    shown = {k: v for k, v in metrics.items() if k.startswith("val/")}
-    if shown:
-        print("\n".join(f"  {k}: {v:.3f}" for k, v in sorted(shown.items())))
-    return {"checkpoint": str(last), "steps": int(trainer.global_step), **metrics}
+    return finish_training(trainer, out, f"MCN trained on {len(data.train_set)} frames")

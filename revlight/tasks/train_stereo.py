@@ -20,7 +20,7 @@ from omegaconf import OmegaConf
 from revlight.data.io import DataError
 from revlight.data.module import StereoDataModule
 from revlight.tasks.common import output_dir
-from revlight.tasks.training import CHECKPOINTS, build_trainer, resume_checkpoint
+from revlight.tasks.training import build_trainer, finish_training, resume_checkpoint
 
 log = logging.getLogger("revlight")
 
@@ -63,16 +63,7 @@ def train_stereo(cfg: Any) -> dict[str, Any]:
     trainer = build_trainer(cfg, out, checkpoint_every=int(t.checkpoint_every),
                             limit_val_batches=t.val_frames if val_split is not None else 0)
     trainer.fit(module, datamodule=data, ckpt_path=resume_checkpoint(out, bool(t.resume)))
-    last = out / CHECKPOINTS / "last.ckpt"
-    # The periodic saves may stop short of the last step (max_steps inside an epoch); every
-    # rank calls this, Lightning writes it once.
-    trainer.save_checkpoint(last)
-    metrics = {k: float(v) for k, v in trainer.callback_metrics.items()}
     supervision = (f"proxies {proxies}" if proxies else f"proxy={source['name']}" if source
                    else f"loss={loss['name']}")
-    print(f"{cfg.backbone.name} trained for {trainer.global_step} steps on "
-          f"{len(data.train_set)} frames ({supervision}); checkpoint {last}")
-    shown = {k: v for k, v in metrics.items() if k.startswith("val/")}
-    if shown:
-        print("\n".join(f"  {k}: {v:.3f}" for k, v in sorted(shown.items())))
-    return {"checkpoint": str(last), "steps": int(trainer.global_step), **metrics}
+    return finish_training(trainer, out, f"{cfg.backbone.name} trained on {len(data.train_set)} "
+                                         f"frames ({supervision})")

@@ -90,3 +90,33 @@ def resume_checkpoint(out: Path, resume: bool = True) -> str | None:
         log.info("resuming from %s", last)
         return str(last)
     return None
+
+
+def finish_training(trainer: Any, out: Path, what: str) -> dict[str, Any]:
+    """Save ``out/checkpoints/last.ckpt`` at the final step, print ``what`` with the
+    validation metrics, and return the run's summary (checkpoint, steps, logged metrics)."""
+    last = out / CHECKPOINTS / "last.ckpt"
+    # The periodic saves may stop short of the last step (max_steps inside an epoch); every
+    # rank calls this, Lightning writes it once.
+    trainer.save_checkpoint(last)
+    metrics = {k: float(v) for k, v in trainer.callback_metrics.items()}
+    print(f"{what} for {trainer.global_step} steps; checkpoint {last}")
+    shown = {k: v for k, v in metrics.items() if k.startswith("val/")}
+    if shown:
+        print("\n".join(f"  {k}: {v:.3f}" for k, v in sorted(shown.items())))
+    return {"checkpoint": str(last), "steps": int(trainer.global_step), **metrics}
+
+
+def log_validation(module: Any, metrics: Any, keys: tuple[str, ...]) -> None:
+    """Log ``val/<region>_<key>`` from a :class:`revlight.metrics.RegionMetrics` and reset it;
+    nothing when it saw no frame."""
+    try:
+        results = metrics.compute()
+    except (ValueError, RuntimeError):  # nothing was validated
+        return
+    finally:
+        metrics.reset()
+    for region, values in results.items():
+        for key in keys:
+            if key in values:
+                module.log(f"val/{region}_{key}", float(values[key]))
