@@ -240,8 +240,9 @@ def test_registered_with_configs():
     assert set(NAMES) <= set(revlight.available("backbone"))
     for name in NAMES:
         cfg = revlight.compose([f"backbone={name}"])
-        assert cfg.backbone.name == name and cfg.backbone.max_disp == 192
+        assert cfg.backbone.name == name
         net = revlight.build_from_config("backbone", cfg.backbone)
+        assert net.max_disp == cfg.backbone.max_disp
         assert list(net.loss_weights) == list(cfg.backbone.loss_weights)
 
 
