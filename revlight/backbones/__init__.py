@@ -7,7 +7,8 @@ mode, the finest alone in eval mode. Each needs H and W to be multiples of its `
 attribute and raises ValueError otherwise. ``loss_weights`` holds one weight per training
 output, for the training module.
 
-- ``stereodepth`` (:mod:`.stereodepth`): monodepth2's ResNet-18 on the stacked pair; 32.
+- ``stereodepth`` (:mod:`.stereodepth`): monodepth2's ResNet-18 on the stacked pair; 32,
+  and at least 64.
 - ``psmnet`` (:mod:`.psmnet`): stacked-hourglass PSMNet; 16.
 - ``gwcnet`` (:mod:`.gwcnet`): GwcNet-gc; 16.
 - ``iresnet`` (:mod:`.iresnet`): iResNet; 64.
