@@ -42,8 +42,7 @@ def disk_consensus(net, consensus, image, proxy, folder: Path) -> tuple[torch.Te
     """N single inferences written as PNGs, then read back for the mean and variance."""
     from revlight.consensus import colour_jitter, pad_to_multiple, sample_points
 
-    padded, _, (h, w) = pad_to_multiple(image, proxy, consensus.multiple)
-    proxy_p = pad_to_multiple(image, proxy, consensus.multiple)[1]
+    padded, proxy_p, (h, w) = pad_to_multiple(image, proxy, consensus.multiple)
     paths = []
     with torch.no_grad():
         for i in range(consensus.n):

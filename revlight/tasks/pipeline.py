@@ -123,7 +123,7 @@ def pipeline(cfg: Any) -> dict[str, Any]:
                 scfg.proxy = _group_config("proxy", supervision)  # its ${matcher} resolves in scfg
             elif supervision == "photo":
                 scfg.proxies = None
-                scfg.loss = {"name": "photo", "alpha": 0.85, "smooth_weight": 0.001}
+                scfg.loss = _group_config("loss", "photo")
         if stage == "evaluate":
             upstream["train_stereo"] = _need(keys, "train_stereo", stage)
             scfg.ckpt = str(folders["train_stereo"] / "checkpoints" / "last.ckpt")
