@@ -23,6 +23,7 @@ predictions: null  # folder of predicted disparities (<id>.png) to evaluate
 ckpt: null  # checkpoint a task loads
 left: null  # left image file (task=predict on one pair)
 right: null  # right image file (task=predict on one pair)
+sweep_dir: null  # a multirun's sweep folder (task=report)
 
 hydra:
   run:

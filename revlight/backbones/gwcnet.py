@@ -16,7 +16,8 @@ Outputs: the authors' version (FilippoAleotti/Reversing) returns the three hourg
 training (coarse to fine) and the last one in eval; GwcNet's own code also supervises
 ``classif0`` on the volume before the hourglasses, returning four maps. ``num_outputs`` picks
 3 (default, the paper's) or 4 (the original GwcNet's). With 3, ``classif0`` is kept (the
-checkpoints hold it) but not run: the authors' code ran it and dropped its result.
+checkpoints hold it) but not run, and frozen (no gradient reaches it; DDP needs no search for
+unused parameters): the authors' code ran it and dropped its result.
 
 Sizes: H, W and max_disp must be multiples of 16.
 
@@ -137,7 +138,7 @@ class GwcNet(nn.Module):
         self.dres2 = Hourglass(32)
         self.dres3 = Hourglass(32)
         self.dres4 = Hourglass(32)
-        self.classif0 = _classifier()
+        self.classif0 = _classifier().requires_grad_(num_outputs == 4)  # unused with 3
         self.classif1 = _classifier()
         self.classif2 = _classifier()
         self.classif3 = _classifier()

@@ -21,7 +21,9 @@ and at least 64 (the first decoder convolution pads the 1/32 features by reflect
 Module names follow monodepth2 and torchvision (``encoder.encoder.layer1.0.conv1``,
 ``decoder.decoder.<i>``), so the authors' checkpoints load as they are. The encoder keeps
 ResNet-18's 1000-way ``fc`` layer, which is never called: the released checkpoints hold it and
-it is part of the 14.85 M parameters of the original model; it receives no gradient.
+it is part of the 14.85 M parameters of the original model; it is frozen (``requires_grad``
+False), as it receives no gradient, so DDP trains the network without searching for unused
+parameters.
 
 Loss weights: not published for Stereodepth; monodepth2 weighs its scales equally (1, 1, 1).
 """
@@ -82,8 +84,9 @@ class ResNet18(nn.Module):
         self.layer2 = nn.Sequential(ResNetBlock(64, 128, 2), ResNetBlock(128, 128))
         self.layer3 = nn.Sequential(ResNetBlock(128, 256, 2), ResNetBlock(256, 256))
         self.layer4 = nn.Sequential(ResNetBlock(256, 512, 2), ResNetBlock(512, 512))
-        # Kept for the checkpoints (and the parameter count); the encoder never calls it.
-        self.fc = nn.Linear(512, 1000)
+        # Kept for the checkpoints (and the parameter count); the encoder never calls it, so
+        # it is frozen: DDP would otherwise wait for its gradients.
+        self.fc = nn.Linear(512, 1000).requires_grad_(False)
         for m in self.modules():
             if isinstance(m, nn.Conv2d):
                 nn.init.kaiming_normal_(m.weight, mode="fan_out", nonlinearity="relu")

@@ -96,8 +96,10 @@ def distill(cfg: Any) -> dict[str, dict[str, float]] | None:
     trainer = build_trainer(cfg, out, logger=False, max_epochs=1)
     results = trainer.predict(module, dataloaders=loader, return_predictions=True)
     done = sum(r["done"] for r in results or [])
-    log.info("distill: %d frames computed, %d kept from an earlier run (this process)",
-             done, len(results or []) - done)
+    log.info("distill: %d frames computed, %d kept from an earlier run (process %d of %d)",
+             done, len(results or []) - done, trainer.global_rank, trainer.world_size)
+    # the other processes may still be writing their frames: wait for all before measuring
+    trainer.strategy.barrier("distill")
     if not trainer.is_global_zero:
         return None
     print(f"consensus proxies of {dataset.name} {dataset.split} ({len(dataset)} frames) in "

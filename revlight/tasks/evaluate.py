@@ -49,7 +49,8 @@ def evaluate_folder(
 
     if not predictions.is_dir():
         raise DataError(predictions, "predictions folder not found")
-    disparity_metrics = RegionMetrics(per_image=per_image)
+    # One process reads every file: no sync with other DDP processes (which may have exited).
+    disparity_metrics = RegionMetrics(per_image=per_image, sync_on_compute=False)
     depth_metrics: dict[str, DepthMetrics] = {}
     for sample in progress((dataset[i] for i in range(len(dataset))), len(dataset), "evaluate"):
         meta = sample["meta"]
@@ -67,8 +68,8 @@ def evaluate_folder(
                                          ("obj", gt, obj)):
                 if target is None or (region == "obj" and mask is None):
                     continue
-                metric = depth_metrics.setdefault(region, DepthMetrics(per_image=per_image,
-                                                                       max_depth=max_depth))
+                metric = depth_metrics.setdefault(region, DepthMetrics(
+                    per_image=per_image, max_depth=max_depth, sync_on_compute=False))
                 metric.update(pred, target, meta["focal"], meta["baseline"], region=mask)
         if save_viz and out is not None:
             save_frame_viz(out / "viz", meta["id"], pred[0, 0].numpy(), gt[0, 0].numpy(),

@@ -100,9 +100,11 @@ def finish_training(trainer: Any, out: Path, what: str) -> dict[str, Any]:
     # rank calls this, Lightning writes it once.
     trainer.save_checkpoint(last)
     metrics = {k: float(v) for k, v in trainer.callback_metrics.items()}
-    print(f"{what} for {trainer.global_step} steps; checkpoint {last}")
+    if trainer.is_global_zero:  # under DDP every process gets here; one tells
+        print(f"{what} for {trainer.global_step} steps ({trainer.world_size} process"
+              f"{'es' if trainer.world_size > 1 else ''}); checkpoint {last}")
     shown = {k: v for k, v in metrics.items() if k.startswith("val/")}
-    if shown:
+    if shown and trainer.is_global_zero:
         print("\n".join(f"  {k}: {v:.3f}" for k, v in sorted(shown.items())))
     return {"checkpoint": str(last), "steps": int(trainer.global_step), **metrics}
 

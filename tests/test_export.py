@@ -1,0 +1,66 @@
+"""task=export: a checkpoint's backbone as TorchScript or ONNX, equal to the eager network."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+import torch
+
+import revlight
+from revlight.app import run
+from revlight.backbones.loading import load_backbone
+
+
+@pytest.fixture(scope="module")
+def released(tmp_path_factory):
+    """Stereodepth weights in the authors' release format (DataParallel names)."""
+    torch.manual_seed(0)
+    net = revlight.build("backbone", "stereodepth", max_disp=48)
+    path = tmp_path_factory.mktemp("export") / "released.tar"
+    torch.save({"epoch": 1, "state_dict": {f"module.{k}": v for k, v in net.state_dict().items()}},
+               path)
+    return path
+
+
+def export(path, out, *overrides):
+    return run(revlight.compose(["task=export", f"ckpt={path}", "backbone=stereodepth",
+                                 "backbone.max_disp=48", "task.height=60", "task.width=100",
+                                 f"output_dir={out}", *overrides]))
+
+
+def test_torchscript_export_equals_the_eager_network(released, tmp_path):
+    record = export(released, tmp_path)
+    # 60 x 100 rounds up to Stereodepth's multiple of 32
+    assert record["input"] == [1, 3, 64, 128] and record["format"] == "torchscript"
+    assert json.loads((tmp_path / "export.json").read_text()) == record
+    assert record["max_abs_diff"] is not None and record["max_abs_diff"] < 1e-4
+    loaded = torch.jit.load(str(tmp_path / "model.pt"))
+    eager = load_backbone("stereodepth", released, max_disp=48)
+    left, right = torch.rand(1, 3, 64, 128), torch.rand(1, 3, 64, 128)  # not the traced pair
+    with torch.no_grad():
+        torch.testing.assert_close(loaded(left, right)[-1], eager(left, right)[-1])
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["export.json", "model.pt"]
+
+
+def test_onnx_export_equals_the_eager_network(released, tmp_path):
+    pytest.importorskip("onnx")
+    onnxruntime = pytest.importorskip("onnxruntime")
+    record = export(released, tmp_path, "task.format=onnx")
+    assert record["max_abs_diff"] < 1e-4
+    session = onnxruntime.InferenceSession(str(tmp_path / "model.onnx"),
+                                           providers=["CPUExecutionProvider"])
+    left, right = torch.rand(1, 3, 64, 128), torch.rand(1, 3, 64, 128)
+    (got,) = session.run(None, {"left": left.numpy(), "right": right.numpy()})
+    eager = load_backbone("stereodepth", released, max_disp=48)
+    with torch.no_grad():
+        torch.testing.assert_close(torch.from_numpy(got), eager(left, right)[-1],
+                                   rtol=1e-4, atol=1e-4)
+
+
+def test_export_errors(released, tmp_path):
+    with pytest.raises(ValueError, match="task.format='tflite' is not one of torchscript, onnx"):
+        export(released, tmp_path, "task.format=tflite")
+    with pytest.raises(revlight.data.io.DataError, match="no such checkpoint file"):
+        export(tmp_path / "missing.ckpt", tmp_path)
+    assert not (tmp_path / "model.pt").exists()

@@ -1,0 +1,90 @@
+"""Hydra multirun sweeps (basic and joblib launchers) and task=report's table and plot."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import revlight
+from revlight.app import run
+from revlight.data import io
+from revlight.data.io import DataError
+
+TINY = ["data.n_train=3", "data.n_test=1", "data.height=64", "data.width=128", "data.max_disp=32"]
+
+
+@pytest.fixture(scope="module")
+def data_root(tmp_path_factory):
+    root = tmp_path_factory.mktemp("sweep") / "data"
+    run(revlight.compose(["task=synth", f"data.root={root}", *TINY,
+                          f"output_dir={root.parent / 'synth'}"]))
+    return root
+
+
+def multirun(data_root, sweep_dir, *extra):
+    command = [sys.executable, "-m", "revlight", "-m", "task=proxies", f"data.root={data_root}",
+               *TINY, "filter.top=0.2,0.4", f"hydra.sweep.dir={sweep_dir}", *extra]
+    done = subprocess.run(command, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-3000:]
+
+
+@pytest.mark.parametrize("launcher", ["basic", "joblib"])
+def test_a_sweep_and_its_report(data_root, tmp_path, launcher):
+    extra = []
+    if launcher == "joblib":
+        pytest.importorskip("hydra_plugins.hydra_joblib_launcher")
+        extra = ["hydra/launcher=joblib", "hydra.launcher.n_jobs=2"]
+    sweep = tmp_path / "sweep"
+    multirun(data_root, sweep, *extra)
+    jobs = {p.name: json.loads((p / "metrics.json").read_text()) for p in sweep.iterdir()
+            if p.is_dir()}
+    assert sorted(jobs) == ["0", "1"]
+    # a larger share per WILD measure keeps more pixels
+    assert jobs["0"]["noc"]["density"] < jobs["1"]["noc"]["density"]
+    result = run(revlight.compose(["task=report", f"sweep_dir={sweep}",
+                                   f"output_dir={tmp_path / 'r'}"]))
+    assert result["swept"] == ["filter.top"]
+    assert [(j["job"], j["overrides"]["filter.top"]) for j in result["jobs"]] == [
+        ("0", "0.2"), ("1", "0.4")]
+    assert [j["metrics"] for j in result["jobs"]] == [jobs["0"], jobs["1"]]
+    table = (sweep / "report.md").read_text().splitlines()
+    assert table[0].startswith("| job | filter.top | noc d1 |")
+    assert table[2].startswith(f"| 0 | 0.2 | {jobs['0']['noc']['d1']:.2f} |")
+    plot = io.read_image(sweep / "report.png")
+    assert plot.shape == (480, 720, 3)
+    line = np.all(np.abs(plot * 255 - np.array([31, 119, 180])) < 3, axis=-1)
+    assert line.sum() > 200  # the series is drawn
+    assert json.loads((sweep / "report.json").read_text())["swept"] == ["filter.top"]
+
+
+def test_report_errors(tmp_path):
+    with pytest.raises(DataError, match="no such sweep folder"):
+        run(revlight.compose(["task=report", f"sweep_dir={tmp_path / 'none'}",
+                              f"output_dir={tmp_path}"]))
+    with pytest.raises(DataError, match="is it the folder of a multirun"):
+        run(revlight.compose(["task=report", f"sweep_dir={tmp_path}", f"output_dir={tmp_path}"]))
+    with pytest.raises(DataError, match="needs sweep_dir=DIR"):
+        run(revlight.compose(["task=report", f"output_dir={tmp_path}"]))
+
+
+def test_report_of_jobs_without_metrics_and_categorical_values(tmp_path):
+    for job, (matcher, d1) in enumerate([("bm", 4.0), ("sgm", 9.0), ("opencv_sgbm", None)]):
+        folder = tmp_path / str(job)
+        (folder / ".hydra").mkdir(parents=True)
+        (folder / ".hydra" / "overrides.yaml").write_text(
+            f"- +experiment=x\n- matcher={matcher}\n")
+        if d1 is not None:
+            (folder / "metrics.json").write_text(json.dumps({"noc": {"d1": d1, "epe": 1.0}}))
+    result = run(revlight.compose(["task=report", f"sweep_dir={tmp_path}",
+                                   f"output_dir={tmp_path / 'r'}"]))
+    assert result["swept"] == ["matcher"]  # +experiment is the same in every job
+    table = (tmp_path / "report.md").read_text()
+    assert "| 2 | opencv_sgbm | no metrics.json |" in table
+    assert (tmp_path / "report.png").is_file()
+    with pytest.raises(DataError, match="task.x='gamma' is not a swept key"):
+        run(revlight.compose(["task=report", f"sweep_dir={tmp_path}", "task.x=gamma",
+                              f"output_dir={tmp_path / 'r'}"]))
