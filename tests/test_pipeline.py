@@ -64,6 +64,29 @@ def test_rerun_reuses_and_a_change_reruns_only_what_depends_on_it(tmp_path):
     assert Path(first["stages"]["distill"]).is_dir()  # the earlier result is kept
 
 
+def test_experiments_sharing_a_cache_dir_share_their_common_stages(tmp_path):
+    cache = tmp_path / "stages"
+
+    def experiment(name, out):
+        return run(revlight.compose([f"+experiment={name}", *fast(tmp_path / "synth", out),
+                                     f"task.cache_dir={cache}"]))
+
+    first = experiment("stereodepth_mcn_bmw", tmp_path / "a")
+    stamps = {s: os.stat(Path(d) / "stage.json").st_mtime_ns for s, d in first["stages"].items()}
+    second = experiment("iresnet_mcn_bmw", tmp_path / "b")
+    for stage in ("proxies", "train_mcn", "distill"):  # computed once, by the first
+        assert second["stages"][stage] == first["stages"][stage]
+        assert os.stat(Path(second["stages"][stage]) / "stage.json").st_mtime_ns == stamps[stage]
+    for stage in ("train_stereo", "evaluate"):
+        assert second["stages"][stage] != first["stages"][stage]
+        assert Path(second["stages"][stage]).parent == cache
+    for name in ("a", "b"):  # each output folder holds its table and where its stages are
+        folder = tmp_path / name
+        assert sorted(p.name for p in folder.iterdir()) == ["metrics.json", "metrics.md", "stages.json"]
+    listed = json.loads((tmp_path / "b" / "stages.json").read_text())
+    assert {s: v["folder"] for s, v in listed.items()} == second["stages"]
+
+
 def test_an_interrupted_pipeline_resumes(tmp_path, monkeypatch):
     from revlight.consensus import Consensus
 

@@ -3,6 +3,7 @@
 # the dataset gives none), so the same experiment runs on the embedded data and on KITTI.
 name: pipeline          # registered task
 stages: [proxies, train_mcn, distill, train_stereo, evaluate]  # any of these, run in this order
+cache_dir: null         # where the stage folders live (null: output_dir); shared, experiments reuse each other's stages
 supervision: consensus  # what train_stereo learns from: consensus, proxies, lidar, lidar_filtered, gt, photo
 settings:               # per stage: a part of the config merged in for that stage only
   proxies: {}

@@ -9,22 +9,33 @@ Each runs the task of the same name on the composed config with
   ``{trainer: {max_steps: 800}}`` or ``{data: {split: testing}}``; its ``task`` part sets the
   stage's task settings),
 - its inputs wired from the stages before it (``proxies``, ``ckpt``),
-- ``output_dir`` = ``<output_dir>/<stage>-<key>``, where ``key`` hashes the parts of the
-  config the stage reads and the keys of the stages it reads from.
+- ``output_dir`` = ``<cache>/<stage>-<key>``, where ``key`` hashes the parts of the config
+  the stage reads and the keys of the stages it reads from, and ``<cache>`` is
+  ``task.cache_dir`` (default: the pipeline's ``output_dir``).
+
+Experiments that share a ``task.cache_dir`` share their common stages: ``psmnet_mcn_bmw`` and
+``stereodepth_mcn_bmw`` then compute the proxies, the MCN and the consensus once. A stage runs
+under an exclusive lock on ``<cache>/<stage>-<key>.lock``, so parallel jobs of a sweep
+(``hydra/launcher=joblib``) that need the same stage wait for the first one and reuse it (the
+lock is ``fcntl.flock``: reliable on local disks, not on every network file system).
 
 A stage whose folder holds ``stage.json`` with its key is finished and skipped; a changed
 setting changes the key of its stage and of every stage after it, which then run in new
 folders (older results stay); an interrupted stage reruns in its folder, where its task
 resumes (per frame for proxies and distill, from ``last.ckpt`` for training). The final
-evaluation's table is printed and written to ``<output_dir>/metrics.json`` and ``.md``.
+evaluation's table is printed and written to ``<output_dir>/metrics.json`` and ``.md``, and
+``<output_dir>/stages.json`` names each stage's folder.
 """
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import hashlib
 import json
 import logging
 import time
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -93,6 +104,8 @@ def pipeline(cfg: Any) -> dict[str, Any]:
     from revlight.metrics import format_table
 
     out = output_dir(cfg)
+    cache = Path(cfg.task.get("cache_dir") or out)
+    cache.mkdir(parents=True, exist_ok=True)
     stages = list(cfg.task.stages)
     unknown = [s for s in stages if s not in STAGES]
     if unknown:
@@ -129,24 +142,13 @@ def pipeline(cfg: Any) -> dict[str, Any]:
             scfg.ckpt = str(folders["train_stereo"] / "checkpoints" / "last.ckpt")
             scfg.predictions = None
         key = stage_key(scfg, stage, upstream)
-        folder = out / f"{stage}-{key}"
+        folder = cache / f"{stage}-{key}"
         keys[stage], folders[stage] = key, folder
         scfg.output_dir = str(folder)
-        marker = folder / STAGE_FILE
-        if marker.is_file() and json.loads(marker.read_text()).get("key") == key:
-            log.info("pipeline: %s is done (%s), reused", stage, folder)
-            results[stage] = json.loads(marker.read_text()).get("result")
-            continue
-        log.info("pipeline: running %s in %s", stage, folder)
-        start = time.perf_counter()
-        result = run(scfg)
-        seconds = time.perf_counter() - start
-        folder.mkdir(parents=True, exist_ok=True)
-        atomic_write_text(marker, json.dumps(
-            {"key": key, "stage": stage, "seconds": round(seconds, 1), "upstream": upstream,
-             "config": OmegaConf.to_container(scfg, resolve=True), "result": result},
-            indent=2, sort_keys=True, default=str) + "\n")
-        results[stage] = result
+        with _locked(cache / f"{stage}-{key}.lock"):
+            results[stage] = _run_stage(run, scfg, stage, key, folder, upstream)
+    atomic_write_text(out / "stages.json", json.dumps(
+        {s: {"folder": str(folders[s]), "key": keys[s]} for s in stages}, indent=2) + "\n")
     final = next((results[s] for s in ("evaluate", "distill", "proxies") if isinstance(results.get(s), dict)
                   and "noc" in results[s]), None)
     if final is not None:
@@ -155,6 +157,36 @@ def pipeline(cfg: Any) -> dict[str, Any]:
         name = cfg.get("experiment_name") or "pipeline"
         print(f"\n{name}: {' -> '.join(stages)} in {out}\n\n{table}")
     return {"stages": {s: str(folders[s]) for s in stages}, "metrics": final}
+
+
+def _run_stage(run: Any, scfg: DictConfig, stage: str, key: str, folder: Path,
+               upstream: dict[str, str]) -> Any:
+    """The stage's result: read from its finished folder, or computed there."""
+    marker = folder / STAGE_FILE
+    if marker.is_file() and json.loads(marker.read_text()).get("key") == key:
+        log.info("pipeline: %s is done (%s), reused", stage, folder)
+        return json.loads(marker.read_text()).get("result")
+    log.info("pipeline: running %s in %s", stage, folder)
+    start = time.perf_counter()
+    result = run(scfg)
+    seconds = time.perf_counter() - start
+    folder.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(marker, json.dumps(
+        {"key": key, "stage": stage, "seconds": round(seconds, 1), "upstream": upstream,
+         "config": OmegaConf.to_container(scfg, resolve=True), "result": result},
+        indent=2, sort_keys=True, default=str) + "\n")
+    return result
+
+
+@contextlib.contextmanager
+def _locked(path: Path) -> Iterator[None]:
+    """Hold an exclusive lock on ``path`` (another process taking it waits)."""
+    with open(path, "a+") as handle:
+        fcntl.flock(handle, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)
 
 
 def _need(keys: dict[str, str], stage: str, by: str) -> str:
