@@ -24,6 +24,8 @@ def config_options() -> list[tuple[str, str]]:
     for root in roots:
         for path in root.glob("*/**/*.yaml"):
             group = path.parent.relative_to(root).as_posix()
+            if group.startswith("hydra/"):  # Hydra's own groups (launchers): test_sweeps.py
+                continue
             options.add((group, path.stem))
     return sorted(options)
 

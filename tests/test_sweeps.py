@@ -88,3 +88,16 @@ def test_report_of_jobs_without_metrics_and_categorical_values(tmp_path):
     with pytest.raises(DataError, match="task.x='gamma' is not a swept key"):
         run(revlight.compose(["task=report", f"sweep_dir={tmp_path}", "task.x=gamma",
                               f"output_dir={tmp_path / 'r'}"]))
+
+
+def test_the_slurm_launcher_config_composes():
+    pytest.importorskip("hydra_plugins.hydra_submitit_launcher")
+    done = subprocess.run([sys.executable, "-m", "revlight", "hydra/launcher=slurm", "task=list",
+                           "hydra.launcher.partition=gpu", "--cfg", "hydra"],
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr[-2000:]
+    from omegaconf import OmegaConf
+
+    launcher = OmegaConf.create(done.stdout).hydra.launcher
+    assert launcher._target_.endswith("submitit_launcher.SlurmLauncher")
+    assert (launcher.partition, launcher.timeout_min, launcher.max_num_timeout) == ("gpu", 1440, 3)
