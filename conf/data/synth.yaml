@@ -18,8 +18,14 @@ loader:
   flip_p: 0.5        # probability of the flip rule of the model trained on it
   colour_p: 0.5      # probability of colour augmentation
 schedule:            # training lengths of the pipeline's stages, sized for a 2-core CPU
-  mcn_steps: 600     # MCN training steps
-  mcn_width: 0.5     # MCN channel multiplier (10.7 M parameters; 1.0 is the paper's 42.6 M)
-  stereo_steps: 600  # stereo training steps
+  train_frames: 60   # training-split frames the stages use (the consensus costs ~3 s a frame here)
+  mcn_steps: 400     # MCN training steps (0.4 s each at width 0.25), or
+  mcn_epochs: 10     # epochs, whichever ends first: 60 frames, batch 2 -> 10 x 30 = 300 steps
+  mcn_width: 0.25    # MCN channel multiplier (2.7 M parameters; 1.0 is the paper's 42.6 M)
+  mcn_p: 0.05        # input-point probability while training (the authors' code; the paper: 1/1000)
+  mcn_lr: 1.0e-3     # Adam's rate for so short a run (the authors' code: 1e-4)
+  stereo_steps: 250  # stereo training steps (PSMNet: ~2.2 s each on 64 x 192 crops)
+  stereo_epochs: 11  # or epochs, whichever ends first (11 x 30 steps: the steps end it)
+  stereo_crop: [64, 192]  # stereo training crop
   stereo_milestones: [1000000]  # no step of the learning rate in so short a run
   test_split: testing  # the split the pipeline evaluates on

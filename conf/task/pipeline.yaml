@@ -13,6 +13,9 @@ settings:               # per stage: a part of the config merged in for that sta
       max_epochs: ${oc.select:data.schedule.mcn_epochs,10}
     completion:
       width: ${oc.select:data.schedule.mcn_width,1.0}  # MCN channel multiplier (1.0: the paper's)
+    task:
+      p: ${oc.select:data.schedule.mcn_p,0.001}  # input-point probability while training (the paper: 1/1000)
+      lr: ${oc.select:data.schedule.mcn_lr,1.0e-4}  # Adam's rate (the authors' code: 1e-4)
   distill: {}
   train_stereo:
     trainer:

@@ -70,7 +70,9 @@ def stage_config(cfg: DictConfig, stage: str, settings: dict[str, Any]) -> DictC
     """The config a stage's task runs with (before its inputs and output_dir are set).
 
     The ``evaluate`` stage reads the dataset config ``test_data`` names, when set (the
-    cross-dataset experiments), instead of ``data``.
+    cross-dataset experiments), instead of ``data``. The other stages read the first
+    ``data.schedule.train_frames`` frames of the training split, where the schedule says so
+    and ``data.limit`` does not.
     """
     node = OmegaConf.to_container(cfg, resolve=False)
     node.pop("hydra", None)
@@ -78,6 +80,9 @@ def stage_config(cfg: DictConfig, stage: str, settings: dict[str, Any]) -> DictC
     if stage == "evaluate" and cfg.get("test_data"):
         node["data"] = OmegaConf.to_container(_group_config("data", str(cfg.test_data)), resolve=False)
         settings = {k: v for k, v in (settings or {}).items() if k != "data"}
+    frames = OmegaConf.select(cfg, "data.schedule.train_frames")
+    if stage != "evaluate" and frames is not None and node["data"].get("limit") is None:
+        node["data"]["limit"] = int(frames)  # the schedule's share of the training split
     out = OmegaConf.create(node)
     if settings:
         OmegaConf.set_struct(out, False)
@@ -90,6 +95,10 @@ def stage_key(stage_cfg: DictConfig, stage: str, upstream: dict[str, str]) -> st
     keys of the stages it reads from."""
     resolved = OmegaConf.to_container(stage_cfg, resolve=True)
     reads = {k: resolved.get(k) for k in READS[stage]}
+    if isinstance(reads.get("data"), dict):
+        # The schedule reaches a stage through its settings (trainer, task, data.limit),
+        # which are hashed resolved: a schedule entry for other stages changes nothing here.
+        reads["data"] = {k: v for k, v in reads["data"].items() if k != "schedule"}
     reads["task"] = resolved["task"]
     if stage == "train_stereo" and resolved.get("proxies") is None:
         reads["proxy"] = resolved.get("proxy")
