@@ -133,7 +133,7 @@ def line_plot(series: dict[str, list[tuple[float, float]]], xlabel: str, ylabel:
 
     font, grey, black = cv2.FONT_HERSHEY_SIMPLEX, (200, 200, 200), (0, 0, 0)
     for y in y_ticks:
-        u, v = px(x_lo, y)
+        _, v = px(x_lo, y)
         cv2.line(image, (left, v), (width - right, v), grey, 1)
         cv2.putText(image, f"{y:g}", (8, v + 5), font, 0.45, black, 1, cv2.LINE_AA)
     x_ticks = sorted(xticklabels) if xticklabels else _ticks(xs.min(), xs.max())
@@ -144,7 +144,8 @@ def line_plot(series: dict[str, list[tuple[float, float]]], xlabel: str, ylabel:
         cv2.line(image, (u, height - bottom), (u, height - bottom + 5), black, 1)
         text = xticklabels[x] if xticklabels else f"{x:g}"
         (tw, _), _ = cv2.getTextSize(text, font, 0.45, 1)
-        cv2.putText(image, text, (u - tw // 2, height - bottom + 22), font, 0.45, black, 1,
+        x_text = min(max(u - tw // 2, 0), width - tw)  # whole labels at the edges
+        cv2.putText(image, text, (x_text, height - bottom + 22), font, 0.45, black, 1,
                     cv2.LINE_AA)
     cv2.rectangle(image, (left, top), (width - right, height - bottom), black, 1)
     (tw, _), _ = cv2.getTextSize(xlabel, font, 0.5, 1)
