@@ -57,6 +57,16 @@ def conv_bn_3d(
     )
 
 
+def upconv_bn_3d(in_channels: int, out_channels: int) -> nn.Sequential:
+    """ConvTranspose3d 3 x 3 x 3, stride 2 (doubling each size; no bias) + BatchNorm3d: the
+    up path of the PSMNet and GwcNet hourglasses."""
+    return nn.Sequential(
+        nn.ConvTranspose3d(in_channels, out_channels, 3, stride=2, padding=1, output_padding=1,
+                           bias=False),
+        nn.BatchNorm3d(out_channels),
+    )
+
+
 def conv_bn_relu_3d(
     in_channels: int, out_channels: int, kernel_size: int, stride: int = 1, padding: int = 0
 ) -> nn.Sequential:

@@ -44,6 +44,7 @@ from revlight.backbones.common import (
     groupwise_correlation_volume,
     init_msra_,
     regress_full_resolution,
+    upconv_bn_3d,
 )
 from revlight.backbones.psmnet import ResidualTrunk
 
@@ -77,16 +78,8 @@ class Hourglass(nn.Module):
         self.conv2 = conv_bn_relu_3d(channels * 2, channels * 2, 3, 1, 1)
         self.conv3 = conv_bn_relu_3d(channels * 2, channels * 4, 3, 2, 1)
         self.conv4 = conv_bn_relu_3d(channels * 4, channels * 4, 3, 1, 1)
-        self.conv5 = nn.Sequential(
-            nn.ConvTranspose3d(channels * 4, channels * 2, 3, stride=2, padding=1,
-                               output_padding=1, bias=False),
-            nn.BatchNorm3d(channels * 2),
-        )
-        self.conv6 = nn.Sequential(
-            nn.ConvTranspose3d(channels * 2, channels, 3, stride=2, padding=1,
-                               output_padding=1, bias=False),
-            nn.BatchNorm3d(channels),
-        )
+        self.conv5 = upconv_bn_3d(channels * 4, channels * 2)
+        self.conv6 = upconv_bn_3d(channels * 2, channels)
         self.redir1 = conv_bn_3d(channels, channels, 1, 1, 0)
         self.redir2 = conv_bn_3d(channels * 2, channels * 2, 1, 1, 0)
 

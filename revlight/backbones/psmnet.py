@@ -49,6 +49,7 @@ from revlight.backbones.common import (
     conv_bn_relu_3d,
     init_msra_,
     regress_full_resolution,
+    upconv_bn_3d,
 )
 
 #: Inputs and max_disp must be multiples of this.
@@ -160,16 +161,8 @@ class Hourglass(nn.Module):
         self.conv2 = conv_bn_3d(planes * 2, planes * 2, 3, 1, 1)
         self.conv3 = conv_bn_relu_3d(planes * 2, planes * 2, 3, 2, 1)
         self.conv4 = conv_bn_relu_3d(planes * 2, planes * 2, 3, 1, 1)
-        self.conv5 = nn.Sequential(
-            nn.ConvTranspose3d(planes * 2, planes * 2, 3, stride=2, padding=1,
-                               output_padding=1, bias=False),
-            nn.BatchNorm3d(planes * 2),
-        )
-        self.conv6 = nn.Sequential(
-            nn.ConvTranspose3d(planes * 2, planes, 3, stride=2, padding=1, output_padding=1,
-                               bias=False),
-            nn.BatchNorm3d(planes),
-        )
+        self.conv5 = upconv_bn_3d(planes * 2, planes * 2)
+        self.conv6 = upconv_bn_3d(planes * 2, planes)
 
     def forward(
         self, x: Tensor, presqu: Tensor | None, postsqu: Tensor | None
