@@ -15,7 +15,7 @@ Each runs the task of the same name on the composed config with
 
 Experiments that share a ``task.cache_dir`` share their common stages: ``psmnet_mcn_bmw`` and
 ``stereodepth_mcn_bmw`` then compute the proxies, the MCN and the consensus once. A stage runs
-under an exclusive lock on ``<cache>/<stage>-<key>.lock``, so parallel jobs of a sweep
+under an exclusive lock on ``<cache>/.locks/<stage>-<key>``, so parallel jobs of a sweep
 (``hydra/launcher=joblib``) that need the same stage wait for the first one and reuse it (the
 lock is ``fcntl.flock``: reliable on local disks, not on every network file system).
 
@@ -154,7 +154,7 @@ def pipeline(cfg: Any) -> dict[str, Any]:
         folder = cache / f"{stage}-{key}"
         keys[stage], folders[stage] = key, folder
         scfg.output_dir = str(folder)
-        with _locked(cache / f"{stage}-{key}.lock"):
+        with _locked(cache / ".locks" / f"{stage}-{key}"):
             results[stage] = _run_stage(run, scfg, stage, key, folder, upstream)
     atomic_write_text(out / "stages.json", json.dumps(
         {s: {"folder": str(folders[s]), "key": keys[s]} for s in stages}, indent=2) + "\n")
@@ -189,7 +189,9 @@ def _run_stage(run: Any, scfg: DictConfig, stage: str, key: str, folder: Path,
 
 @contextlib.contextmanager
 def _locked(path: Path) -> Iterator[None]:
-    """Hold an exclusive lock on ``path`` (another process taking it waits)."""
+    """Hold an exclusive lock on ``path`` (another process taking it waits). Lock files live
+    apart from the stage folders, so a listing of the cache shows only stages."""
+    path.parent.mkdir(parents=True, exist_ok=True)
     with open(path, "a+") as handle:
         fcntl.flock(handle, fcntl.LOCK_EX)
         try:
