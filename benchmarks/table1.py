@@ -28,6 +28,8 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=1500, help="MCN training steps")
     parser.add_argument("--net-width", type=float, default=0.5, help="monoResMatch channel scale")
     parser.add_argument("--lr", type=float, default=1e-4)
+    parser.add_argument("--p", type=float, default=0.001,
+                        help="input-point probability while training (paper 1/1000, code 0.05)")
     parser.add_argument("--n", type=int, default=50, help="inferences of the consensus rows")
     parser.add_argument("--rows", default="plain,r,rc,ac,arc", help="MCN rows to distill")
     parser.add_argument("--out", default="outputs/table1")
@@ -50,7 +52,7 @@ def main() -> None:
                                     f"output_dir={out / 'sgml'}"])
     proxies = f"proxies={out / 'bmw' / 'proxies'}"
     train = ["task=train_mcn", *data, *net, proxies, "logger=none", f"trainer.max_steps={args.steps}",
-             "trainer.max_epochs=-1", f"task.lr={args.lr}", "task.val_frames=0"]
+             "trainer.max_epochs=-1", f"task.lr={args.lr}", f"task.p={args.p}", "task.val_frames=0"]
     wanted = args.rows.split(",")
     if any(r != "plain" for r in wanted):
         stage("train MCN (R)", [*train, "consensus.random_sampling=true", f"output_dir={out / 'mcn_r'}"])
@@ -64,7 +66,7 @@ def main() -> None:
                                   f"consensus={row}", *n, f"output_dir={out / ('distill_' + row)}"])
 
     print(f"\n{args.frames} synthetic training frames; MCN: monoResMatch width {args.net_width}, "
-          f"{args.steps} steps, lr {args.lr}; consensus n = {args.n}\n")
+          f"{args.steps} steps, lr {args.lr}, training p {args.p}; consensus n = {args.n}\n")
     cols = ("density", "d1", "epe", "bad1")
     print("| proxies | " + " | ".join(f"{c} Noc" for c in cols) + " | D1 All | seconds |")
     print("|:--|" + "--:|" * (len(cols) + 2))

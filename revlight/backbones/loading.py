@@ -25,6 +25,7 @@ from __future__ import annotations
 import os
 from collections.abc import Mapping
 from pathlib import Path
+from typing import Any
 
 import torch
 from torch import Tensor, nn
@@ -37,19 +38,29 @@ _LIGHTNING = "backbone."
 _SHOWN = 8
 
 
-def read_state_dict(path: str | os.PathLike) -> dict[str, Tensor]:
-    """The backbone's tensors in a checkpoint file, prefixes (``module.``, ``backbone.``) removed.
+def read_checkpoint(path: str | os.PathLike) -> Any:
+    """The object a checkpoint file holds, read weights-only onto the CPU.
 
     Raises:
-        DataError: the file is missing, unreadable, or holds no tensors.
+        DataError: the file is missing or cannot be read as a weights-only checkpoint.
     """
     path = Path(path)
     if not path.is_file():
         raise DataError(path, "no such checkpoint file")
     try:
-        checkpoint = torch.load(path, map_location="cpu", weights_only=True)
+        return torch.load(path, map_location="cpu", weights_only=True)
     except Exception as exc:  # a pickle that is not plain weights, a truncated file, ...
         raise DataError(path, f"cannot be read as a weights-only checkpoint: {exc}") from exc
+
+
+def state_dict_of(checkpoint: Any, path: str | os.PathLike) -> dict[str, Tensor]:
+    """The backbone's tensors in a checkpoint read from ``path`` (named in errors), prefixes
+    (``module.``, ``backbone.``) removed.
+
+    Raises:
+        DataError: the checkpoint holds no tensors.
+    """
+    path = Path(path)
     if not isinstance(checkpoint, Mapping):
         raise DataError(path, f"holds a {type(checkpoint).__name__}, not a checkpoint dict")
     state = checkpoint.get("state_dict", checkpoint)
@@ -65,6 +76,15 @@ def read_state_dict(path: str | os.PathLike) -> dict[str, Tensor]:
     if all(k.startswith(_DATA_PARALLEL) for k in tensors):
         tensors = {k[len(_DATA_PARALLEL):]: v for k, v in tensors.items()}
     return tensors
+
+
+def read_state_dict(path: str | os.PathLike) -> dict[str, Tensor]:
+    """The backbone's tensors in a checkpoint file, prefixes (``module.``, ``backbone.``) removed.
+
+    Raises:
+        DataError: the file is missing, unreadable, or holds no tensors.
+    """
+    return state_dict_of(read_checkpoint(path), path)
 
 
 def _listing(keys: list[str]) -> str:

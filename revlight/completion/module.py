@@ -147,21 +147,17 @@ class MCNModule(L.LightningModule):
         return {"optimizer": optimizer, "lr_scheduler": {"scheduler": scheduler, "interval": "step"}}
 
 
-def load_completion(path: str | Path, map_location: str | torch.device = "cpu") -> torch.nn.Module:
-    """The completion network of a ``task=train_mcn`` checkpoint, in eval mode.
+def load_completion(path: str | Path) -> torch.nn.Module:
+    """The completion network of a ``task=train_mcn`` checkpoint, in eval mode on the CPU.
 
     Raises:
         DataError: a missing or unreadable file, or one that is not an MCN checkpoint.
     """
+    from revlight.backbones.loading import read_checkpoint
     from revlight.data.io import DataError
 
     path = Path(path)
-    if not path.is_file():
-        raise DataError(path, "checkpoint not found")
-    try:
-        ckpt = torch.load(path, map_location=map_location, weights_only=True)
-    except Exception as exc:  # noqa: BLE001 - any unreadable file is reported the same way
-        raise DataError(path, f"not a readable checkpoint ({exc.__class__.__name__}: {exc})") from exc
+    ckpt = read_checkpoint(path)
     hparams = ckpt.get("hyper_parameters") if isinstance(ckpt, dict) else None
     if not hparams or "completion" not in hparams:
         raise DataError(path, "not a train_mcn checkpoint (no completion network settings)")

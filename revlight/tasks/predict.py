@@ -31,18 +31,14 @@ log = logging.getLogger("revlight")
 def load_model(cfg: Any) -> torch.nn.Module:
     """The backbone of ``cfg.ckpt`` in eval mode: a revlight checkpoint names its network;
     other formats take the ``backbone`` config's."""
-    from revlight.backbones.loading import load_backbone
+    import revlight
+    from revlight.backbones.loading import load_state_dict_checked, read_checkpoint, state_dict_of
 
     if cfg.get("ckpt") is None:
         raise DataError(Path("."), "this task needs ckpt=PATH (a train_stereo checkpoint or "
                                    "released weights with backbone=NAME)")
     path = Path(cfg.ckpt)
-    if not path.is_file():
-        raise DataError(path, "no such checkpoint file")
-    try:
-        checkpoint = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as exc:  # noqa: BLE001 - reported the same way whatever went wrong
-        raise DataError(path, f"cannot be read as a weights-only checkpoint: {exc}") from exc
+    checkpoint = read_checkpoint(path)
     hparams = checkpoint.get("hyper_parameters") if isinstance(checkpoint, dict) else None
     if isinstance(hparams, dict) and isinstance(hparams.get("backbone"), dict):
         params = dict(hparams["backbone"])
@@ -51,7 +47,9 @@ def load_model(cfg: Any) -> torch.nn.Module:
     else:
         raise DataError(path, "does not say which network it holds: add backbone=NAME")
     name = params.pop("name")
-    return load_backbone(name, path, **params)
+    model = revlight.build("backbone", name, **params)
+    load_state_dict_checked(model, state_dict_of(checkpoint, path), path, name)
+    return model.eval()
 
 
 def _to_tensor(image: Any) -> torch.Tensor:
