@@ -1,0 +1,93 @@
+"""The embedded-data analogue of the paper's Table 3: one stereo network, four supervisions.
+
+Trains ``--backbone`` through ``task=train_stereo`` on the first ``--frames`` frames of the
+synthetic training split from each supervision: PHOTO (image reconstruction, no proxies),
+BM/W and SGM/L proxies and the MCN-BM/W-ARC consensus, the proxy folders that
+``benchmarks/table1.py`` wrote under ``--table1`` (run it first, with the same ``--frames``),
+then scores each network on the testing split (``task=evaluate``). Prints one row per
+supervision: the training proxies against the ground truth (density, Noc D1) and the
+network's error on the testing split. Everything is written under ``--out``; reruns resume.
+
+    python benchmarks/table1.py --frames 60 --steps 2000 --p 0.05 --lr 1e-3 --net-width 0.25 \\
+        --rows plain,r,arc --out outputs/table1_long
+    python benchmarks/table3.py --table1 outputs/table1_long --steps 1000
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+#: Supervision name -> (folder under --table1 holding its proxies and metrics.json, or None).
+SOURCES = {
+    "PHOTO": None,
+    "BM/W": ("bmw", "proxies"),
+    "SGM/L": ("sgml", "proxies"),
+    "MCN-BM/W-ARC": ("distill_arc", "consensus"),
+}
+
+
+def main() -> None:
+    import revlight
+    from revlight.app import run
+
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--table1", default="outputs/table1", help="benchmarks/table1.py's --out")
+    parser.add_argument("--frames", type=int, default=60, help="training frames used")
+    parser.add_argument("--backbone", default="stereodepth")
+    parser.add_argument("--steps", type=int, default=1000, help="stereo training steps")
+    parser.add_argument("--crop", default="64,192", help="training crop height,width")
+    parser.add_argument("--lr", type=float, default=1e-4)
+    parser.add_argument("--rows", default=",".join(SOURCES), help="supervisions to train")
+    parser.add_argument("--out", default="outputs/table3")
+    args = parser.parse_args()
+    table1, out = Path(args.table1), Path(args.out)
+    crop = [int(c) for c in args.crop.split(",")]
+    rows: dict[str, dict] = {}
+    for name in args.rows.split(","):
+        if name not in SOURCES:
+            raise SystemExit(f"unknown row {name!r}; known: {', '.join(SOURCES)}")
+        source = SOURCES[name]
+        tag = name.lower().replace("/", "").replace("-", "_")
+        supervision = ["loss=photo"]
+        train_metrics = None
+        if source is not None:
+            folder = table1 / source[0]
+            if not (folder / source[1]).is_dir() or not (folder / "metrics.json").is_file():
+                raise SystemExit(f"{folder / source[1]}: not found; run benchmarks/table1.py "
+                                 f"--out {table1} first")
+            supervision = [f"proxies={folder / source[1]}"]
+            train_metrics = json.loads((folder / "metrics.json").read_text())
+        start = time.perf_counter()
+        run(revlight.compose([
+            "task=train_stereo", f"backbone={args.backbone}", *supervision,
+            f"data.limit={args.frames}", "data.split=training", "logger=none",
+            f"trainer.max_steps={args.steps}", "trainer.max_epochs=-1", f"task.crop=[{crop[0]},{crop[1]}]",
+            f"task.lr={args.lr}", "task.lr_milestones=[1000000]", f"output_dir={out / tag}"]))
+        seconds = time.perf_counter() - start
+        test = run(revlight.compose([
+            "task=evaluate", f"backbone={args.backbone}", "data.split=testing",
+            f"ckpt={out / tag / 'checkpoints' / 'last.ckpt'}", f"output_dir={out / (tag + '_test')}"]))
+        rows[name] = {"train_proxies": train_metrics, "test": test, "seconds": round(seconds, 1)}
+        print(f"[{name}: trained in {seconds:.0f} s]", flush=True)
+
+    print(f"\n{args.backbone}, {args.steps} steps on {crop[0]} x {crop[1]} crops of {args.frames} "
+          f"synthetic training frames; scored on the testing split\n")
+    print("| supervision | proxy density Noc | proxy D1 Noc | test D1 Noc | test EPE Noc | "
+          "test D1 All | train seconds |")
+    print("|:--|--:|--:|--:|--:|--:|--:|")
+    for name, row in rows.items():
+        proxy = row["train_proxies"]
+        density = f"{proxy['noc']['density']:.2f}" if proxy else "-"
+        d1 = f"{proxy['noc']['d1']:.2f}" if proxy else "-"
+        test = row["test"]
+        print(f"| {name} | {density} | {d1} | {test['noc']['d1']:.2f} | {test['noc']['epe']:.2f} | "
+              f"{test['all']['d1']:.2f} | {row['seconds']:.0f} |")
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "table3.json").write_text(json.dumps(rows, indent=2) + "\n")
+
+
+if __name__ == "__main__":
+    main()
