@@ -144,8 +144,14 @@ def load_backbone(name: str, path: str | os.PathLike, **kwargs: object) -> nn.Mo
         net = revlight.load_backbone("psmnet", "psmnet_kitti.tar", max_disp=192)
         disparity = net(left, right)[0]          # B x 1 x H x W
     """
+    return backbone_from_checkpoint(name, read_checkpoint(path), path, **kwargs)
+
+
+def backbone_from_checkpoint(name: str, checkpoint: Any, path: str | os.PathLike,
+                             **kwargs: object) -> nn.Module:
+    """:func:`load_backbone` from a checkpoint already read from ``path`` (named in errors)."""
     import revlight
 
     model = revlight.build("backbone", name, **kwargs)
-    load_state_dict_checked(model, read_state_dict(path), path, name)
+    load_state_dict_checked(model, state_dict_of(checkpoint, path), path, name)
     return model.eval()

@@ -31,8 +31,7 @@ log = logging.getLogger("revlight")
 def load_model(cfg: Any) -> torch.nn.Module:
     """The backbone of ``cfg.ckpt`` in eval mode: a revlight checkpoint names its network;
     other formats take the ``backbone`` config's."""
-    import revlight
-    from revlight.backbones.loading import load_state_dict_checked, read_checkpoint, state_dict_of
+    from revlight.backbones.loading import backbone_from_checkpoint, read_checkpoint
 
     if cfg.get("ckpt") is None:
         raise DataError(Path("."), "this task needs ckpt=PATH (a train_stereo checkpoint or "
@@ -47,9 +46,7 @@ def load_model(cfg: Any) -> torch.nn.Module:
     else:
         raise DataError(path, "does not say which network it holds: add backbone=NAME")
     name = params.pop("name")
-    model = revlight.build("backbone", name, **params)
-    load_state_dict_checked(model, state_dict_of(checkpoint, path), path, name)
-    return model.eval()
+    return backbone_from_checkpoint(name, checkpoint, path, **params)
 
 
 def _to_tensor(image: Any) -> torch.Tensor:
