@@ -101,16 +101,24 @@ def warp_horizontal(source: Tensor, disparity: Tensor, sign: float = -1.0,
                          align_corners=align_corners)
 
 
+def _box3(a: Tensor) -> Tensor:
+    """Mean over 3 x 3 windows without padding (B x C x H x W -> B x C x H-2 x W-2): two
+    shifted-slice sums, separable, cheaper on the CPU than ``avg_pool2d`` forward and back."""
+    a = a[..., :-2, :] + a[..., 1:-1, :] + a[..., 2:, :]
+    return (a[..., :-2] + a[..., 1:-1] + a[..., 2:]) * (1.0 / 9.0)
+
+
 def ssim(x: Tensor, y: Tensor) -> Tensor:
-    """Structural similarity per pixel over 3 x 3 windows (reflection padded), B x C x H x W."""
+    """Structural similarity per pixel over 3 x 3 windows (reflection padded), B x C x H x W.
+
+    The five window statistics are filtered in one pass over their channel stack."""
     c1, c2 = 0.01 ** 2, 0.03 ** 2
     x, y = F.pad(x, (1, 1, 1, 1), mode="reflect"), F.pad(y, (1, 1, 1, 1), mode="reflect")
-    mu_x, mu_y = F.avg_pool2d(x, 3, 1), F.avg_pool2d(y, 3, 1)
-    sigma_x = F.avg_pool2d(x * x, 3, 1) - mu_x ** 2
-    sigma_y = F.avg_pool2d(y * y, 3, 1) - mu_y ** 2
-    sigma_xy = F.avg_pool2d(x * y, 3, 1) - mu_x * mu_y
-    num = (2 * mu_x * mu_y + c1) * (2 * sigma_xy + c2)
-    den = (mu_x ** 2 + mu_y ** 2 + c1) * (sigma_x + sigma_y + c2)
+    mu_x, mu_y, xx, yy, xy = _box3(torch.cat((x, y, x * x, y * y, x * y), 1)).chunk(5, 1)
+    mu_xy = mu_x * mu_y
+    mu_x2, mu_y2 = mu_x * mu_x, mu_y * mu_y
+    num = (2 * mu_xy + c1) * (2 * (xy - mu_xy) + c2)
+    den = (mu_x2 + mu_y2 + c1) * ((xx - mu_x2) + (yy - mu_y2) + c2)
     return (num / den).clamp(-1, 1)
 
 

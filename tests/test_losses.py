@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 import torch
 
@@ -77,3 +78,31 @@ def test_smoothness_ignores_scale_and_follows_edges():
     assert edge_aware_smoothness(step * 5, image).item() == pytest.approx(
         edge_aware_smoothness(step, image).item(), rel=1e-5)
     assert edge_aware_smoothness(torch.full((1, 1, 8, 8), 4.0), image) == 0
+
+
+def _ssim_reference(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """SSIM of each pixel from its reflected 3 x 3 window, one window at a time."""
+    c1, c2 = 0.01 ** 2, 0.03 ** 2
+    xp = np.pad(x, ((0, 0), (0, 0), (1, 1), (1, 1)), mode="reflect")
+    yp = np.pad(y, ((0, 0), (0, 0), (1, 1), (1, 1)), mode="reflect")
+    out = np.empty_like(x)
+    for i in range(x.shape[2]):
+        for j in range(x.shape[3]):
+            a, b = xp[:, :, i:i + 3, j:j + 3], yp[:, :, i:i + 3, j:j + 3]
+            mx, my = a.mean((2, 3)), b.mean((2, 3))
+            vx, vy = a.var((2, 3)), b.var((2, 3))
+            cov = (a * b).mean((2, 3)) - mx * my
+            out[:, :, i, j] = (2 * mx * my + c1) * (2 * cov + c2) / ((mx ** 2 + my ** 2 + c1) * (vx + vy + c2))
+    return np.clip(out, -1, 1)
+
+
+def test_ssim_matches_windowed_statistics():
+    rng = np.random.default_rng(3)
+    x = rng.random((2, 3, 7, 9))
+    y = np.clip(x + 0.2 * rng.standard_normal(x.shape), 0, 1)
+    got = ssim(torch.from_numpy(x), torch.from_numpy(y)).numpy()
+    np.testing.assert_allclose(got, _ssim_reference(x, y), atol=1e-10)
+    # gradients reach both images
+    xt, yt = torch.from_numpy(x).requires_grad_(), torch.from_numpy(y).requires_grad_()
+    ssim(xt, yt).mean().backward()
+    assert xt.grad.abs().sum() > 0 and yt.grad.abs().sum() > 0
