@@ -6,7 +6,8 @@ random input sampling and one without (``task=train_mcn``), and the MCN rows of 
 through ``task=distill``: plain (one inference from all of D', the MCN trained without R),
 -R (one inference from a random subset), -RC, -AC and -ARC (50 inferences, variance < 3).
 Prints one row per generator (density and Table 1's error columns on Noc and All) and writes
-everything under ``--out`` (reruns reuse finished stages: the tasks resume).
+everything under ``--out`` (reruns reuse finished stages: the tasks resume), with pictures of
+the first ``--pictures`` frames (each generator's map beside its error) in ``<out>/pictures``.
 
     python benchmarks/table1.py --frames 100 --steps 1500
 """
@@ -32,6 +33,8 @@ def main() -> None:
                         help="input-point probability while training (paper 1/1000, code 0.05)")
     parser.add_argument("--n", type=int, default=50, help="inferences of the consensus rows")
     parser.add_argument("--rows", default="plain,r,rc,ac,arc", help="MCN rows to distill")
+    parser.add_argument("--pictures", type=int, default=4,
+                        help="frames drawn to <out>/pictures (every generator's map and error)")
     parser.add_argument("--out", default="outputs/table1")
     args = parser.parse_args()
     out = Path(args.out)
@@ -75,6 +78,28 @@ def main() -> None:
         print(f"| {name} | " + " | ".join(f"{noc[c]:.2f}" for c in cols)
               + f" | {all_['d1']:.2f} | {times.get(name, 0):.0f} |")
     (out / "table1.json").write_text(json.dumps(rows, indent=2) + "\n")
+    folders = {"BM/W": out / "bmw" / "proxies", "SGM/L": out / "sgml" / "proxies"}
+    folders.update({"MCN-BM/W" + ("" if r == "plain" else f"-{r.upper()}"): out / f"distill_{r}" / "consensus"
+                    for r in wanted})
+    split = Path(revlight.compose(data).data.root) / "training"
+    pictures = draw(split, folders, out / "pictures", args.pictures)
+    if pictures:
+        print(f"\npictures: {pictures[0].parent} ({len(pictures)} frames)")
+
+
+def draw(split: Path, folders: dict[str, Path], dest: Path, count: int) -> list[Path]:
+    """The first ``count`` frames' proxies and their errors, one sheet a frame."""
+    from revlight.data import io
+    from revlight.viz import comparison_sheet
+
+    names = sorted(p.name for p in next(iter(folders.values())).glob("*.png"))[:count]
+    written = []
+    for name in names:
+        gt, noc = io.read_disparity(split / "disp_occ_0" / name), io.read_disparity(split / "disp_noc_0" / name)
+        maps = {label: io.read_disparity(folder / name) for label, folder in folders.items()}
+        sheet = comparison_sheet(io.read_image(split / "image_2" / name), gt, noc, maps)
+        written.append(io.write_image(dest / name, sheet))
+    return written
 
 
 if __name__ == "__main__":

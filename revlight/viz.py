@@ -82,6 +82,52 @@ def stack_rows(*images: np.ndarray) -> np.ndarray:
     return np.concatenate(rows, axis=0)
 
 
+def _label(panel: np.ndarray, text: str) -> np.ndarray:
+    """``text`` in white on a dark box at the panel's top-left corner (a copy)."""
+    import cv2
+
+    panel = np.ascontiguousarray(panel).copy()
+    font, scale = cv2.FONT_HERSHEY_SIMPLEX, 0.4
+    (tw, th), base = cv2.getTextSize(text, font, scale, 1)
+    cv2.rectangle(panel, (0, 0), (tw + 6, th + base + 4), (0, 0, 0), -1)
+    cv2.putText(panel, text, (3, th + 3), font, scale, (255, 255, 255), 1, cv2.LINE_AA)
+    return panel
+
+
+def comparison_sheet(image: np.ndarray, gt: np.ndarray, gt_noc: np.ndarray | None,
+                     maps: dict[str, np.ndarray], max_disp: float | None = None) -> np.ndarray:
+    """One frame's disparity maps side by side with their errors, labelled.
+
+    Rows: the image beside the ground truth, then for each of ``maps`` the map (KITTI colours,
+    invalid black) beside its error image (``error_image``; black where it has no value).
+
+    Args:
+        image: H x W x 3 RGB (float in [0, 1] or uint8).
+        gt, gt_noc: H x W ground truth (all and non-occluded; 0 = none).
+        maps: name -> H x W disparity (0 = invalid), in row order.
+        max_disp: top of the colour scale (default: the ground truth's maximum).
+
+    Returns:
+        (1 + len(maps)) H x 2 W x 3 uint8 RGB.
+    """
+    gt = np.asarray(gt, dtype=np.float64)
+    for name, disparity in maps.items():
+        if np.shape(disparity) != gt.shape:
+            raise ValueError(f"{name}: a {np.shape(disparity)} map against {gt.shape} ground truth")
+    if max_disp is None:
+        valid = np.isfinite(gt) & (gt > 0)
+        max_disp = float(gt[valid].max()) if valid.any() else None
+    top = stack_rows(np.asarray(image))
+    rows = [np.concatenate([_label(top, "image"), _label(colorize_disparity(gt, max_disp), "ground truth")], 1)]
+    for name, disparity in maps.items():
+        density = 100.0 * float((np.asarray(disparity) > 0).mean())
+        rows.append(np.concatenate([
+            _label(colorize_disparity(disparity, max_disp), f"{name} ({density:.0f}%)"),
+            _label(error_image(disparity, gt, gt_noc), f"{name} error"),
+        ], 1))
+    return stack_rows(*rows)
+
+
 # Distinct line colours (RGB) of line_plot's series.
 _SERIES_COLOURS = [(31, 119, 180), (214, 39, 40), (44, 160, 44), (255, 127, 14),
                    (148, 103, 189), (140, 86, 75), (227, 119, 194), (127, 127, 127)]

@@ -113,3 +113,26 @@ def test_kitti_colour_map_and_error_image():
     assert err[0, 2].tolist() == [165, 0, 38]  # 60 px: 20 >= 16, the darkest red
     assert err[0, 3].tolist() == [0, 0, 0]  # no ground truth
     assert err[0, 4].tolist() == [0, 0, 0]  # no prediction
+
+
+def test_comparison_sheet_lays_out_maps_and_errors():
+    from revlight.viz import comparison_sheet
+
+    h, w = 40, 120
+    gt = np.tile(np.linspace(5.0, 40.0, w), (h, 1))
+    holes = gt.copy()
+    holes[:, w // 2:] = 0
+    wrong = gt + 10.0
+    image = np.full((h, w, 3), 0.5, np.float32)
+    sheet = comparison_sheet(image, gt, gt, {"exact": gt, "holes": holes, "wrong": wrong})
+    assert sheet.shape == (4 * h, 2 * w, 3) and sheet.dtype == np.uint8
+    corner = (slice(h - 10, h), slice(w - 30, w))  # clear of the labels
+    exact_err = sheet[h:2 * h, w:][corner]
+    assert (exact_err == (49, 54, 149)).all()  # the devkit's smallest error colour
+    holes_map = sheet[2 * h:3 * h, :w][corner]
+    assert (holes_map == 0).all()  # no value: black
+    wrong_err = sheet[3 * h:, w:][corner]
+    assert (wrong_err[..., 0] > wrong_err[..., 2]).all()  # red: above the D1 threshold
+    np.testing.assert_array_equal(sheet[h:2 * h, :w][corner], colorize_disparity(gt, 40.0)[corner])
+    with pytest.raises(ValueError, match="holes"):
+        comparison_sheet(image, gt, gt, {"holes": holes[:, :10]})
