@@ -2,12 +2,15 @@
 
 Runs, through revlight's own tasks, on the first ``--frames`` frames of the synthetic training
 split: BM/W and SGM/L proxies (``task=proxies``), an MCN trained on the BM/W proxies with
-random input sampling and one without (``task=train_mcn``), and the MCN rows of Table 1
+random input sampling and one without (``task=train_mcn``; on the first ``--train-frames``
+frames' BM/W proxies, by default the same frames), and the MCN rows of Table 1
 through ``task=distill``: plain (one inference from all of D', the MCN trained without R),
 -R (one inference from a random subset), -RC, -AC and -ARC (50 inferences, variance < 3).
 Prints one row per generator (density and Table 1's error columns on Noc and All) and writes
 everything under ``--out`` (reruns reuse finished stages: the tasks resume), with pictures of
 the first ``--pictures`` frames (each generator's map beside its error) in ``<out>/pictures``.
+With ``--gammas``, the consensus rows are also scored at lower variance thresholds, read off
+the variance maps distill saved (no inference is rerun): density against accuracy.
 
     python benchmarks/table1.py --frames 100 --steps 1500
 """
@@ -26,6 +29,9 @@ def main() -> None:
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--frames", type=int, default=100, help="training frames used")
+    parser.add_argument("--train-frames", type=int, default=None,
+                        help="training frames the MCN learns from (default: --frames); the rows "
+                             "are still measured on the first --frames")
     parser.add_argument("--steps", type=int, default=1500, help="MCN training steps")
     parser.add_argument("--net-width", type=float, default=0.5, help="monoResMatch channel scale")
     parser.add_argument("--lr", type=float, default=1e-4)
@@ -35,6 +41,9 @@ def main() -> None:
     parser.add_argument("--rows", default="plain,r,rc,ac,arc", help="MCN rows to distill")
     parser.add_argument("--pictures", type=int, default=4,
                         help="frames drawn to <out>/pictures (every generator's map and error)")
+    parser.add_argument("--gammas", default="",
+                        help="lower variance thresholds (px^2, comma-separated) to score the "
+                             "consensus rows at")
     parser.add_argument("--out", default="outputs/table1")
     args = parser.parse_args()
     out = Path(args.out)
@@ -54,7 +63,12 @@ def main() -> None:
     rows["SGM/L"] = stage("SGM/L", ["task=proxies", *data, "matcher=sgm", "filter=lrc",
                                     f"output_dir={out / 'sgml'}"])
     proxies = f"proxies={out / 'bmw' / 'proxies'}"
-    train = ["task=train_mcn", *data, *net, proxies, "logger=none", f"trainer.max_steps={args.steps}",
+    train_data, train_proxies = data, proxies
+    if args.train_frames is not None and args.train_frames != args.frames:
+        train_data = [f"data.limit={args.train_frames}", "data.split=training"]
+        stage("BM/W (MCN training)", ["task=proxies", *train_data, f"output_dir={out / 'bmw_train'}"])
+        train_proxies = f"proxies={out / 'bmw_train' / 'proxies'}"
+    train = ["task=train_mcn", *train_data, *net, train_proxies, "logger=none", f"trainer.max_steps={args.steps}",
              "trainer.max_epochs=-1", f"task.lr={args.lr}", f"task.p={args.p}", "task.val_frames=0"]
     wanted = args.rows.split(",")
     if any(r != "plain" for r in wanted):
@@ -68,7 +82,8 @@ def main() -> None:
         rows[name] = stage(name, ["task=distill", *data, *net, proxies, f"ckpt={model}",
                                   f"consensus={row}", *n, f"output_dir={out / ('distill_' + row)}"])
 
-    print(f"\n{args.frames} synthetic training frames; MCN: monoResMatch width {args.net_width}, "
+    learnt = f" (trained on {args.train_frames})" if train_data is not data else ""
+    print(f"\n{args.frames} synthetic training frames; MCN{learnt}: monoResMatch width {args.net_width}, "
           f"{args.steps} steps, lr {args.lr}, training p {args.p}; consensus n = {args.n}\n")
     cols = ("density", "d1", "epe", "bad1")
     print("| proxies | " + " | ".join(f"{c} Noc" for c in cols) + " | D1 All | seconds |")
@@ -77,6 +92,19 @@ def main() -> None:
         noc, all_ = res["noc"], res["all"]
         print(f"| {name} | " + " | ".join(f"{noc[c]:.2f}" for c in cols)
               + f" | {all_['d1']:.2f} | {times.get(name, 0):.0f} |")
+    gammas = [float(g) for g in args.gammas.split(",") if g]
+    consensus_rows = [r for r in wanted if r in ("rc", "ac", "arc")]
+    if gammas and consensus_rows:
+        print("\nThe consensus rows at lower variance thresholds (from the saved variance maps):\n")
+        print("| proxies | gamma | density Noc | d1 Noc | epe Noc | D1 All |")
+        print("|:--|--:|--:|--:|--:|--:|")
+        for row in consensus_rows:
+            name = f"MCN-BM/W-{row.upper()}"
+            curve = threshold_curve(revlight.compose(data).data, out / f"distill_{row}", gammas)
+            rows[name]["gammas"] = curve
+            for gamma, res in curve.items():
+                print(f"| {name} | {gamma:g} | {res['noc']['density']:.2f} | {res['noc']['d1']:.2f} "
+                      f"| {res['noc']['epe']:.2f} | {res['all']['d1']:.2f} |")
     (out / "table1.json").write_text(json.dumps(rows, indent=2) + "\n")
     folders = {"BM/W": out / "bmw" / "proxies", "SGM/L": out / "sgml" / "proxies"}
     folders.update({"MCN-BM/W" + ("" if r == "plain" else f"-{r.upper()}"): out / f"distill_{r}" / "consensus"
@@ -85,6 +113,28 @@ def main() -> None:
     pictures = draw(split, folders, out / "pictures", args.pictures)
     if pictures:
         print(f"\npictures: {pictures[0].parent} ({len(pictures)} frames)")
+
+
+def threshold_curve(data_cfg, folder: Path, gammas: list[float]) -> dict[float, dict]:
+    """Table 1 statistics of ``folder/consensus`` kept where ``folder/variance`` < each gamma."""
+    import torch
+
+    from revlight.data import io
+    from revlight.data.module import dataset_from_config
+    from revlight.metrics import RegionMetrics
+
+    dataset = dataset_from_config(data_cfg)
+    metrics = {g: RegionMetrics(sync_on_compute=False) for g in gammas}
+    for i in range(len(dataset)):
+        sample = dataset[i]
+        name = f"{sample['meta']['id']}.png"
+        mean = torch.from_numpy(io.read_disparity(folder / "consensus" / name))[None, None]
+        variance = torch.from_numpy(io.read_png16(folder / "variance" / name))[None, None]
+        for gamma, metric in metrics.items():
+            metric.update(torch.where(variance < gamma, mean, 0.0), sample["gt"][None],
+                          gt_noc=sample["gt_noc"][None] if "gt_noc" in sample else None,
+                          obj=sample["obj"][None] if "obj" in sample else None)
+    return {g: metric.compute() for g, metric in metrics.items()}
 
 
 def draw(split: Path, folders: dict[str, Path], dest: Path, count: int) -> list[Path]:
