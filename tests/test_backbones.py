@@ -163,10 +163,16 @@ def test_reproduces_the_authors_code(name):
             points = [out[0, 0, 5, 7], out[0, 0, height // 2, width // 2],
                       out[0, 0, height - 3, width - 9]]
             actual = [out.mean().item(), out.std().item(), *(p.item() for p in points)]
-            # Last-bit differences (the correlation's sums run in another order) grow through
-            # train-mode batch statistics of one small volume: up to 2e-3 px for GwcNet.
-            tolerance = 5e-3 if mode == "train" else 1e-4
-            assert actual == pytest.approx([mean, std, *pixels], rel=0, abs=tolerance), mode
+            # Last-bit differences (the correlation's sums run in another order, and CPUs with
+            # other vector units pick other convolution kernels) grow through train-mode batch
+            # statistics of one small volume (Stereodepth's 1/32 features are 2 x 4 here): the
+            # map's mean and std stay within 4e-3 px, single pixels were seen 3e-2 px off, on
+            # outputs of about 15 px. A wrong layer moves the mean and std by pixels.
+            if mode == "train":
+                assert actual[:2] == pytest.approx([mean, std], rel=0, abs=5e-3), mode
+                assert actual[2:] == pytest.approx(pixels, rel=0, abs=0.1), mode
+            else:
+                assert actual == pytest.approx([mean, std, *pixels], rel=0, abs=1e-4), mode
 
 
 # -- outputs --------------------------------------------------------------------------------
