@@ -21,8 +21,11 @@ import numpy as np
 
 
 def main() -> None:
+    import torch
+
     import revlight
     from revlight.data import io
+    from revlight.metrics import D1_ABS_PX, D1_REL, DisparityMetrics
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--pred", required=True, help="folder of completed maps, <id>.png")
@@ -35,34 +38,31 @@ def main() -> None:
     if not names:
         raise SystemExit(f"{pred_dir}: no <id>.png maps")
     regions = ("objects, labelled", "objects, empty", "rest, labelled", "rest, empty")
-    wrong = dict.fromkeys(regions, 0)
-    kept = dict.fromkeys(regions, 0)
-    total = dict.fromkeys(regions, 0)
+    # Pooled over all pixels: each region's share of the Noc pixels differs from frame to frame.
+    metrics = {region: DisparityMetrics(per_image=False) for region in regions}
     too_low = object_wrong = 0
+
+    def load(path: Path) -> torch.Tensor:
+        return torch.from_numpy(io.read_disparity(path))[None, None]
+
     for name in names:
-        pred = io.read_disparity(pred_dir / name)
-        sparse = io.read_disparity(sparse_dir / name) > 0
-        gt = io.read_disparity(split / "disp_noc_0" / name)
-        objects = io.read_raw_image(split / "obj_map" / name, "object map") > 0
-        error = np.abs(pred - gt)
-        bad = (error > 3) & (error > 0.05 * gt)
-        valid = gt > 0
+        pred, gt = load(pred_dir / name), load(split / "disp_noc_0" / name)
+        sparse = load(sparse_dir / name) > 0
+        objects = torch.from_numpy(
+            io.read_raw_image(split / "obj_map" / name, "object map") > 0)[None, None]
         for region, mask in zip(regions, (objects & sparse, objects & ~sparse,
                                           ~objects & sparse, ~objects & ~sparse)):
-            mask &= valid
-            total[region] += int(mask.sum())
-            mask &= pred > 0
-            kept[region] += int(mask.sum())
-            wrong[region] += int((bad & mask).sum())
-        m = objects & valid & (pred > 0) & bad
-        object_wrong += int(m.sum())
-        too_low += int((pred[m] < gt[m]).sum())
+            metrics[region].update(pred, gt, region=mask)
+        error = (pred - gt).abs()
+        wrong = objects & (gt > 0) & (pred > 0) & (error > D1_ABS_PX) & (error > D1_REL * gt)
+        object_wrong += int(wrong.sum())
+        too_low += int((pred[wrong] < gt[wrong]).sum())
     print(f"{len(names)} frames of {pred_dir}, inputs {sparse_dir}\n")
     print("| region | pixels | density % | D1 % |")
     print("|:--|--:|--:|--:|")
-    for region in regions:
-        print(f"| {region} | {total[region]} | {100 * kept[region] / max(total[region], 1):.1f} "
-              f"| {100 * wrong[region] / max(kept[region], 1):.2f} |")
+    for region, metric in metrics.items():
+        res = metric.compute()
+        print(f"| {region} | {int(metric.pix_gt)} | {res['overlap']:.1f} | {res['d1']:.2f} |")
     print(f"\nwrong object pixels whose disparity is too low: {100 * too_low / max(object_wrong, 1):.1f}%")
 
 
