@@ -22,6 +22,9 @@ import json
 import time
 from pathlib import Path
 
+#: The rows that take the consensus of several inferences (N = --n, variance threshold).
+CONSENSUS_ROWS = ("rc", "ac", "arc")
+
 
 def main() -> None:
     import revlight
@@ -64,7 +67,8 @@ def main() -> None:
                                     f"output_dir={out / 'sgml'}"])
     proxies = f"proxies={out / 'bmw' / 'proxies'}"
     train_data, train_proxies = data, proxies
-    if args.train_frames is not None and args.train_frames != args.frames:
+    more_frames = args.train_frames is not None and args.train_frames != args.frames
+    if more_frames:
         train_data = [f"data.limit={args.train_frames}", "data.split=training"]
         stage("BM/W (MCN training)", ["task=proxies", *train_data, f"output_dir={out / 'bmw_train'}"])
         train_proxies = f"proxies={out / 'bmw_train' / 'proxies'}"
@@ -77,12 +81,12 @@ def main() -> None:
         stage("train MCN (no R)", [*train, "consensus=plain", f"output_dir={out / 'mcn_plain'}"])
     for row in wanted:
         model = out / ("mcn_plain" if row == "plain" else "mcn_r") / "checkpoints" / "last.ckpt"
-        n = [f"consensus.n={args.n}"] if row in ("rc", "ac", "arc") else []
+        n = [f"consensus.n={args.n}"] if row in CONSENSUS_ROWS else []
         name = "MCN-BM/W" + ("" if row == "plain" else f"-{row.upper()}")
         rows[name] = stage(name, ["task=distill", *data, *net, proxies, f"ckpt={model}",
                                   f"consensus={row}", *n, f"output_dir={out / ('distill_' + row)}"])
 
-    learnt = f" (trained on {args.train_frames})" if train_data is not data else ""
+    learnt = f" (trained on {args.train_frames})" if more_frames else ""
     print(f"\n{args.frames} synthetic training frames; MCN{learnt}: monoResMatch width {args.net_width}, "
           f"{args.steps} steps, lr {args.lr}, training p {args.p}; consensus n = {args.n}\n")
     cols = ("density", "d1", "epe", "bad1")
@@ -93,7 +97,7 @@ def main() -> None:
         print(f"| {name} | " + " | ".join(f"{noc[c]:.2f}" for c in cols)
               + f" | {all_['d1']:.2f} | {times.get(name, 0):.0f} |")
     gammas = [float(g) for g in args.gammas.split(",") if g]
-    consensus_rows = [r for r in wanted if r in ("rc", "ac", "arc")]
+    consensus_rows = [r for r in wanted if r in CONSENSUS_ROWS]
     if gammas and consensus_rows:
         print("\nThe consensus rows at lower variance thresholds (from the saved variance maps):\n")
         print("| proxies | gamma | density Noc | d1 Noc | epe Noc | D1 All |")
