@@ -78,6 +78,30 @@ def test_all_initial_scales_and_monocular_variant():
         assert torch.equal(mono(image, None)[-1], mono(image, sparse)[-1])
 
 
+def test_validity_channel_tells_a_zero_point_from_no_point():
+    """in_channels=5 feeds the mask sparse > 0 as a fifth channel; 4 cannot see it."""
+    torch.manual_seed(0)
+    image, sparse = inputs(batch=1)
+    empty = torch.zeros_like(sparse)
+    with torch.no_grad():
+        four = MonoResMatch(in_channels=4, width=0.25)
+        five = MonoResMatch(in_channels=5, width=0.25)
+        assert five.stem.conv1[0].in_channels == 5
+        # copy the shared weights so the two nets differ only by the mask's filter
+        five.load_state_dict({k: (v if v.shape == five.state_dict()[k].shape
+                                  else torch.cat([v, five.state_dict()[k][:, 4:]], 1))
+                              for k, v in four.state_dict().items()})
+        five.stem.conv1[0].weight[:, 4:] = 0.0
+        torch.testing.assert_close(five(image, sparse)[-1], four(image, sparse)[-1])
+        five.stem.conv1[0].weight[:, 4:] = 1.0
+        changed = five(image, sparse)[-1]
+        assert not torch.allclose(changed, four(image, sparse)[-1])
+        # without points the mask is zero: the mask filter changes nothing
+        torch.testing.assert_close(five(image, empty)[-1], four(image, empty)[-1])
+    assert (sum(p.numel() for p in five.parameters())
+            == sum(p.numel() for p in four.parameters()) + 7 * 7 * 16)
+
+
 def test_outputs_are_the_heads_scaled_to_pixels(model):
     """Each map is its head's output times 2**scale, resized to full size (pixels at 1/2**l)."""
     captured = {}
@@ -123,7 +147,7 @@ def test_bad_inputs_raise(model):
     with pytest.raises(ValueError, match="image"):
         model(torch.rand(1, 4, 64, 64), torch.zeros(1, 1, 64, 64))
     with pytest.raises(ValueError, match="in_channels"):
-        MonoResMatch(in_channels=5)
+        MonoResMatch(in_channels=6)
     with pytest.raises(ValueError, match="initial_scales"):
         MonoResMatch(initial_scales=8)
 

@@ -40,7 +40,8 @@ resizes its proxies to the network's input size and rescales their values by the
 ratio: a caller that resizes the sparse map must do the same).
 
 Parameter count: 42,588,993 with ``in_channels=4`` and ``max_displacement=20`` (42,585,857
-with ``in_channels=3``, the original monocular network).
+with ``in_channels=3``, the original monocular network; 42,592,129 with ``in_channels=5``,
+where a validity mask of the sparse points is a fifth input channel, not in the paper).
 
 Identical to the original: the layer list, kernel sizes, strides, channel widths, the ReLU
 after every layer, the separate (not shared) weights of c_conv1a and c_conv1b, the warping
@@ -345,8 +346,10 @@ class MonoResMatch(nn.Module):
     disparities, which a photometric loss needs.
 
     Args:
-        in_channels: 4 for RGB + sparse disparities (the MCN), 3 for the original monocular
-            monoResMatch (``sparse`` is then ignored).
+        in_channels: 4 for RGB + sparse disparities (the MCN), 5 for RGB + sparse
+            disparities + their validity mask (1 where there is a point: a point at disparity
+            0 and no point then read differently; not in the paper), 3 for the original
+            monocular monoResMatch (``sparse`` is then ignored).
         initial_scales: how many initial-estimation scales to return, finest first counted
             (1 .. 7); the authors' loss uses 4. All seven heads are always computed.
         max_displacement: largest |shift| of the refinement's correlation, in pixels at half
@@ -358,9 +361,9 @@ class MonoResMatch(nn.Module):
     def __init__(self, in_channels: int = 4, initial_scales: int = 4,
                  max_displacement: int = 20, width: float = 1.0) -> None:
         super().__init__()
-        if in_channels not in (3, 4):
-            raise ValueError(f"in_channels must be 4 (RGB + sparse) or 3 (RGB), got "
-                             f"{in_channels}")
+        if in_channels not in (3, 4, 5):
+            raise ValueError(f"in_channels must be 4 (RGB + sparse), 5 (RGB + sparse + "
+                             f"validity) or 3 (RGB), got {in_channels}")
         if not 1 <= initial_scales <= INITIAL_SCALES:
             raise ValueError(f"initial_scales must be in 1 .. {INITIAL_SCALES}, got "
                              f"{initial_scales}")
@@ -398,7 +401,7 @@ class MonoResMatch(nn.Module):
                 f"{width}; pad the input (e.g. to "
                 f"{-(-height // DOWNSAMPLING) * DOWNSAMPLING} x "
                 f"{-(-width // DOWNSAMPLING) * DOWNSAMPLING}) and crop the outputs")
-        if self.in_channels == 4:
+        if self.in_channels > 3:
             if sparse is None or sparse.shape != (batch, 1, height, width):
                 got = None if sparse is None else tuple(sparse.shape)
                 raise ValueError(f"sparse must be {batch} x 1 x {height} x {width}, got {got}")
@@ -422,7 +425,11 @@ class MonoResMatch(nn.Module):
         """
         self._check(image, sparse)
         height, width = image.shape[2:]
-        x = torch.cat([image, sparse.to(image.dtype)], 1) if self.in_channels == 4 else image
+        x = image
+        if self.in_channels > 3:
+            x = torch.cat([x, sparse.to(image.dtype)], 1)
+        if self.in_channels == 5:
+            x = torch.cat([x, (sparse > 0).to(image.dtype)], 1)
         conv1, conv2, up_conv12 = self.stem(x)
         disps = self.estimation(conv1, conv2, up_conv12)
         refined = self.refinement(conv1, up_conv12, disps)
