@@ -31,8 +31,10 @@ def main() -> None:
     parser.add_argument("--pred", required=True, help="folder of completed maps, <id>.png")
     parser.add_argument("--sparse", required=True, help="folder of the sparse proxies, <id>.png")
     parser.add_argument("--split", default="training", help="synthetic split the maps are of")
+    parser.add_argument("--root", default=None,
+                        help="the synthetic dataset's folder (default: data=synth's root)")
     args = parser.parse_args()
-    split = Path(revlight.compose([]).data.root) / args.split
+    split = Path(args.root or revlight.compose([]).data.root) / args.split
     pred_dir, sparse_dir = Path(args.pred), Path(args.sparse)
     names = sorted(p.name for p in pred_dir.glob("*.png"))
     if not names:

@@ -313,6 +313,25 @@ def test_write_synth_layout_and_contents(tmp_path):
     assert not np.array_equal(a, b)
 
 
+def test_write_synth_rich_textures(tmp_path):
+    """textures="rich": the rich renderings of the same scenes, a manifest that says so, and
+    a root written with the other textures is stale for either."""
+    rich = {**SMALL, "n_train": 1, "n_test": 0, "textures": "rich"}
+    root = write_synth(tmp_path, progress=False, **rich)
+    seed = frame_seed(7, "training", 0)
+    stored = read_image(root / "training" / "image_2" / "000000_10.png")
+    f = render_frame(seed, 32, 96, textures="rich")
+    assert np.abs(stored - f["left"]).max() <= 0.5 / 255 + 1e-6
+    assert np.abs(stored - render_frame(seed, 32, 96)["left"]).max() > 0.05
+    gt = read_png16(root / "training" / "disp_occ_0" / "000000_10.png")
+    assert np.abs(gt - f["disp_occ"]).max() <= 0.5 / 256 + 1e-6  # same geometry
+    assert json.loads((root / "synth.json").read_text())["params"]["textures"] == "rich"
+    assert synth_is_complete(root, **rich)
+    assert not synth_is_complete(root, **{**rich, "textures": "mixed"})
+    with pytest.raises(ValueError, match="textures"):
+        write_synth(tmp_path / "other", progress=False, **{**rich, "textures": "plain"})
+
+
 def test_write_synth_skips_a_complete_dataset_and_overwrites_on_request(tmp_path, monkeypatch):
     root = write_synth(tmp_path, progress=False, **SMALL)
     before = file_times(root)

@@ -10,6 +10,7 @@ n_test: 40  # testing frames
 seed: 0  # seed of the scenes
 height: 128  # frame height
 width: 384  # frame width
+textures: mixed  # mixed (the dataset); rich: the same scenes, every surface but the sky textured (set root too)
 generate: true  # generate under root when missing
 loader:
   batch_size: 2      # training batch

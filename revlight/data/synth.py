@@ -63,6 +63,10 @@ from revlight.data.io import (
 
 #: Bump when the renderer changes what it draws: a manifest of another version is stale.
 SYNTH_VERSION = 2
+
+#: Texture sets of :func:`render_frame`: the dataset's (``mixed``) and all-textured (``rich``).
+TEXTURES = ("mixed", "rich")
+
 #: KITTI's focal length (721.5377 px) per image width (1242 px): the default focal scales with it.
 KITTI_FOCAL_PER_WIDTH = 721.5377 / 1242.0
 #: Default stereo baseline (KITTI, metres).
@@ -888,10 +892,10 @@ def render_frame(seed: int, height: int = 128, width: int = 384, focal: float | 
         raise ValueError(f"focal and baseline must be positive, got {focal}, {baseline}")
     scene_seq, lidar_seq, photo_seq = np.random.SeedSequence(seed).spawn(3)
     scene = _sample_scene(np.random.default_rng(scene_seq), height, width, focal, baseline)
+    if textures not in TEXTURES:
+        raise ValueError(f"textures must be one of {', '.join(TEXTURES)}, got {textures!r}")
     if textures == "rich":
         _retexture(scene, np.random.default_rng(scene_seq.spawn(1)[0]))
-    elif textures != "mixed":
-        raise ValueError(f"textures must be 'mixed' or 'rich', got {textures!r}")
     left_origin = np.zeros(3)
     right_origin = np.array([baseline, 0.0, 0.0])  # rotation about x keeps the x axis
 
@@ -962,7 +966,10 @@ def frame_id(index: int) -> str:
     return f"{index:06d}_10"
 
 
-def _params(n_train: int, n_test: int, seed: int, height: int, width: int) -> dict[str, Any]:
+def _params(n_train: int, n_test: int, seed: int, height: int, width: int,
+            textures: str = "mixed") -> dict[str, Any]:
+    if textures not in TEXTURES:
+        raise ValueError(f"write_synth: textures must be one of {', '.join(TEXTURES)}, got {textures!r}")
     values = {"n_train": n_train, "n_test": n_test, "seed": seed, "height": height, "width": width}
     for key, value in values.items():
         if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
@@ -972,6 +979,8 @@ def _params(n_train: int, n_test: int, seed: int, height: int, width: int) -> di
         raise ValueError(f"write_synth: frame counts must be >= 0, got {n_train}, {n_test}")
     if values["height"] <= 0 or values["width"] <= 0:
         raise ValueError(f"write_synth: height and width must be positive, got {height} x {width}")
+    if textures != "mixed":  # the default's manifest is the same as before the option existed
+        values["textures"] = textures
     return {"version": SYNTH_VERSION, **values}
 
 
@@ -991,10 +1000,10 @@ def _manifest_params(data: dict | None) -> dict | None:
 
 
 def synth_is_complete(root: str | os.PathLike, *, n_train: int = 400, n_test: int = 40, seed: int = 0,
-                      height: int = 128, width: int = 384) -> bool:
+                      height: int = 128, width: int = 384, textures: str = "mixed") -> bool:
     """Whether ``root`` holds a finished synthetic dataset with these parameters: its
     ``synth.json`` (written last) names them and this renderer version."""
-    wanted = _params(n_train, n_test, seed, height, width)
+    wanted = _params(n_train, n_test, seed, height, width, textures)
     return _manifest_params(_read_json(Path(root) / MANIFEST)) == wanted
 
 
@@ -1063,14 +1072,18 @@ class _Progress:
 
 
 def write_synth(root: str | os.PathLike, n_train: int = 400, n_test: int = 40, seed: int = 0,
-                height: int = 128, width: int = 384, overwrite: bool = False, progress: bool = True) -> Path:
+                height: int = 128, width: int = 384, overwrite: bool = False, progress: bool = True,
+                textures: str = "mixed") -> Path:
     """Write the synthetic dataset under ``root`` in the KITTI 2015 layout.
 
     ``<root>/{training,testing}/`` each get ``image_2``, ``image_3`` (left, right PNG),
     ``disp_occ_0``, ``disp_noc_0``, ``lidar_0`` (16-bit PNG disparity x 256, 0 = invalid),
     ``obj_map`` (8-bit object index) and ``calib/<id>.txt`` (``focal: <px>`` and
     ``baseline: <m>``), ids ``000000_10``, ``000001_10``, ... Frame i of a split is
-    ``render_frame(frame_seed(seed, split, i), height, width)``.
+    ``render_frame(frame_seed(seed, split, i), height, width, textures=textures)``:
+    ``textures="rich"`` gives the same scenes with every surface but the sky textured (a
+    variant for measuring where texture is not what fails the matchers; write it to another
+    root than the default dataset's, since a root holds one dataset).
 
     Every file is written atomically. A run can be resumed: ``synth.partial.json`` records the
     parameters of the run in progress, and a frame whose files all exist is skipped when the
@@ -1083,9 +1096,9 @@ def write_synth(root: str | os.PathLike, n_train: int = 400, n_test: int = 40, s
             dataset, perhaps a real KITTI copy) and ``overwrite`` is False.
     """
     root = Path(root)
-    wanted = _params(n_train, n_test, seed, height, width)
+    wanted = _params(n_train, n_test, seed, height, width, textures)
     if not overwrite and synth_is_complete(root, n_train=n_train, n_test=n_test, seed=seed,
-                                           height=height, width=width):
+                                           height=height, width=width, textures=textures):
         return root
     manifest, partial = root / MANIFEST, root / PARTIAL
     previous = _manifest_params(_read_json(partial)) or _manifest_params(_read_json(manifest))
@@ -1110,7 +1123,8 @@ def write_synth(root: str | os.PathLike, n_train: int = 400, n_test: int = 40, s
                 if resume and all(p.is_file() for p in paths.values()):
                     bar.update("skipped")
                     continue
-                frame = render_frame(frame_seed(seed, split, index), height=height, width=width)
+                frame = render_frame(frame_seed(seed, split, index), height=height, width=width,
+                                     textures=textures)
                 _write_frame(paths, frame)
                 rendered += 1
                 bar.update()
@@ -1138,10 +1152,12 @@ def _strip(params: dict) -> dict:
 
 
 def ensure_synth(root: str | os.PathLike, *, n_train: int = 400, n_test: int = 40, seed: int = 0,
-                 height: int = 128, width: int = 384, progress: bool = True) -> Path:
+                 height: int = 128, width: int = 384, progress: bool = True,
+                 textures: str = "mixed") -> Path:
     """Return ``root``, generating (or finishing) the dataset first unless it is complete
     with these parameters. Frames of a dataset with other parameters are re-rendered."""
-    if synth_is_complete(root, n_train=n_train, n_test=n_test, seed=seed, height=height, width=width):
+    params = dict(n_train=n_train, n_test=n_test, seed=seed, height=height, width=width,
+                  textures=textures)
+    if synth_is_complete(root, **params):
         return Path(root)
-    return write_synth(root, n_train=n_train, n_test=n_test, seed=seed, height=height, width=width,
-                       progress=progress)
+    return write_synth(root, progress=progress, **params)

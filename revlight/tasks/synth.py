@@ -16,7 +16,8 @@ def synth(cfg: Any) -> str:
                              f"{None if cfg.data is None else cfg.data.name})")
     d = cfg.data
     root = write_synth(d.root, n_train=d.n_train, n_test=d.n_test, seed=d.seed,
-                       height=d.height, width=d.width, overwrite=bool(cfg.task.overwrite))
+                       height=d.height, width=d.width, overwrite=bool(cfg.task.overwrite),
+                       textures=d.get("textures", "mixed"))
     print(f"synthetic dataset: {root} ({d.n_train} training, {d.n_test} testing frames, "
           f"{d.height}x{d.width})")
     return str(root)

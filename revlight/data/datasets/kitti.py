@@ -64,6 +64,8 @@ class Synth(KITTI2015):
         n_train, n_test: frames of the training and testing splits.
         seed: seed of the scenes.
         height, width: frame size.
+        textures: ``mixed`` (the dataset) or ``rich`` (the same scenes with every surface but
+            the sky textured; give it its own ``root``).
         generate: generate the dataset when ``root`` lacks it (or holds other parameters).
     """
 
@@ -82,8 +84,10 @@ class Synth(KITTI2015):
         height: int = 128,
         width: int = 384,
         generate: bool = True,
+        textures: str = "mixed",
     ) -> None:
-        self.params = dict(n_train=n_train, n_test=n_test, seed=seed, height=height, width=width)
+        self.params = dict(n_train=n_train, n_test=n_test, seed=seed, height=height, width=width,
+                           textures=textures)
         self.generate = generate
         super().__init__(root, split, proxies, proxies_right, limit)
 
