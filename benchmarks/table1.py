@@ -53,7 +53,8 @@ def main() -> None:
     parser.add_argument("--out", default="outputs/table1")
     args = parser.parse_args()
     out = Path(args.out)
-    data = [f"data.limit={args.frames}", "data.split=training", *args.data_option]
+    dataset = ["data.split=training", *args.data_option]  # every stage's, but the frame count
+    data = [f"data.limit={args.frames}", *dataset]
     net = [f"completion.width={args.net_width}"]
     rows: dict[str, dict] = {}
     times: dict[str, float] = {}
@@ -72,7 +73,7 @@ def main() -> None:
     train_data, train_proxies = data, proxies
     more_frames = args.train_frames is not None and args.train_frames != args.frames
     if more_frames:
-        train_data = [f"data.limit={args.train_frames}", "data.split=training", *args.data_option]
+        train_data = [f"data.limit={args.train_frames}", *dataset]
         stage("BM/W (MCN training)", ["task=proxies", *train_data, f"output_dir={out / 'bmw_train'}"])
         train_proxies = f"proxies={out / 'bmw_train' / 'proxies'}"
     train = ["task=train_mcn", *train_data, *net, train_proxies, "logger=none", f"trainer.max_steps={args.steps}",
