@@ -67,6 +67,15 @@ def test_resume_keeps_outputs_and_overwrite_recomputes(synth_root, tmp_path):
     assert not (io.read_disparity(target) == 7.0).all()
 
 
+def test_a_resumed_run_reports_the_figures_of_the_fresh_one(synth_root, tmp_path):
+    """The statistics are those of the stored files (1/256 px steps), computed or kept."""
+    cfg = proxies_cfg(synth_root, tmp_path / "out", "matcher=sgm", "matcher.max_disp=64",
+                      "filter=lrc")
+    fresh = run(cfg)
+    kept = run(cfg)  # every file is there: nothing is recomputed
+    assert kept == fresh
+
+
 def test_right_view_proxies(synth_root, tmp_path):
     out = tmp_path / "out"
     run(proxies_cfg(synth_root, out, "matcher=bm", "matcher.max_disp=64", "filter=lrc",

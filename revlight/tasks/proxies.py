@@ -69,17 +69,16 @@ def generate(
         sample_id = batch["meta"]["id"][0]
         paths = {key: folder / f"{sample_id}.png" for key, folder in folders.items()}
         if not overwrite and all(p.is_file() for p in paths.values()):
-            proxy = torch.from_numpy(io.read_disparity(paths["proxy"]))[None, None]
             skipped += 1
         else:
             batch_dev = _to(batch, device)
-            proxy = source(batch_dev)
-            io.write_disparity(paths["proxy"], proxy[0, 0].float().cpu().numpy())
+            io.write_disparity(paths["proxy"], source(batch_dev)[0, 0].float().cpu().numpy())
             if right:
                 proxy_right = right_view(source, batch_dev)
                 io.write_disparity(paths["proxy_right"], proxy_right[0, 0].float().cpu().numpy())
-            proxy = proxy.cpu()
             done += 1
+        # measured as stored (1/256 px steps), so a resumed run reports the same figures
+        proxy = torch.from_numpy(io.read_disparity(paths["proxy"]))[None, None]
         if not (proxy > 0).any():
             empty.append(sample_id)
         if "gt" in batch:
