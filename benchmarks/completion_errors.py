@@ -25,7 +25,7 @@ def main() -> None:
 
     import revlight
     from revlight.data import io
-    from revlight.metrics import D1_ABS_PX, D1_REL, DisparityMetrics
+    from revlight.metrics import DisparityMetrics, d1_outliers
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--pred", required=True, help="folder of completed maps, <id>.png")
@@ -55,8 +55,7 @@ def main() -> None:
         for region, mask in zip(regions, (objects & sparse, objects & ~sparse,
                                           ~objects & sparse, ~objects & ~sparse)):
             metrics[region].update(pred, gt, region=mask)
-        error = (pred - gt).abs()
-        wrong = objects & (gt > 0) & (pred > 0) & (error > D1_ABS_PX) & (error > D1_REL * gt)
+        wrong = objects & (gt > 0) & (pred > 0) & d1_outliers((pred - gt).abs(), gt)
         object_wrong += int(wrong.sum())
         too_low += int((pred[wrong] < gt[wrong]).sum())
     print(f"{len(names)} frames of {pred_dir}, inputs {sparse_dir}\n")

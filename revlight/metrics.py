@@ -37,6 +37,12 @@ BAD_THRESHOLDS = (1, 2, 3)
 D1_ABS_PX = 3.0
 D1_REL = 0.05
 
+
+def d1_outliers(error: Tensor, gt: Tensor) -> Tensor:
+    """KITTI's D1 rule: where the absolute ``error`` exceeds 3 px and 5% of ``gt``."""
+    return (error > D1_ABS_PX) & (error > D1_REL * gt)
+
+
 # Disparity states. Pooled: counted over all pixels of all images.
 _DISP_POOLED_COUNTS = ("pix_total", "pix_pred", "pix_gt", "pix_eval", "pix_d1",
                        *(f"pix_bad{k}" for k in BAD_THRESHOLDS))
@@ -176,7 +182,7 @@ class DisparityMetrics(_SumStateMetric):
         n_pred = (has_pred & region).sum(1)
         n_gt = has_gt.sum(1)
         n_eval = evaluated.sum(1)
-        n_d1 = ((err > D1_ABS_PX) & (err > D1_REL * gt)).sum(1)
+        n_d1 = d1_outliers(err, gt).sum(1)
         n_bad = {k: (err > k).sum(1) for k in BAD_THRESHOLDS}
         err_sum = err.double().sum(1)
 
