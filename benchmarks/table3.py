@@ -41,6 +41,9 @@ def main() -> None:
     parser.add_argument("--crop", default="64,192", help="training crop height,width")
     parser.add_argument("--lr", type=float, default=1e-4)
     parser.add_argument("--rows", default=",".join(SOURCES), help="supervisions to train")
+    parser.add_argument("--data-option", action="append", default=[], metavar="KEY=VALUE",
+                        help="a data override for training and testing, e.g. data.textures=rich "
+                             "(repeatable; give benchmarks/table1.py the same)")
     parser.add_argument("--out", default="outputs/table3")
     args = parser.parse_args()
     table1, out = Path(args.table1), Path(args.out)
@@ -63,12 +66,12 @@ def main() -> None:
         start = time.perf_counter()
         run(revlight.compose([
             "task=train_stereo", f"backbone={args.backbone}", *supervision,
-            f"data.limit={args.frames}", "data.split=training", "logger=none",
+            f"data.limit={args.frames}", "data.split=training", *args.data_option, "logger=none",
             f"trainer.max_steps={args.steps}", "trainer.max_epochs=-1", f"task.crop=[{crop[0]},{crop[1]}]",
             f"task.lr={args.lr}", "task.lr_milestones=[1000000]", f"output_dir={out / tag}"]))
         seconds = time.perf_counter() - start
         test = run(revlight.compose([
-            "task=evaluate", f"backbone={args.backbone}", "data.split=testing",
+            "task=evaluate", f"backbone={args.backbone}", "data.split=testing", *args.data_option,
             f"ckpt={out / tag / 'checkpoints' / 'last.ckpt'}", f"output_dir={out / (tag + '_test')}"]))
         rows[name] = {"train_proxies": train_metrics, "test": test, "seconds": round(seconds, 1)}
         print(f"[{name}: trained in {seconds:.0f} s]", flush=True)
