@@ -24,7 +24,16 @@ log = logging.getLogger("revlight")
 
 
 def run(cfg: DictConfig) -> Any:
-    """Run the task the config names (``cfg.task.name``) and return what it returns."""
+    """Run the task the config names (``cfg.task.name``) and return what it returns.
+
+    Denormal floats (below 1.2e-38 in float32) are flushed to zero on the CPU first: a
+    network whose activations or gradients drift into that range otherwise trains up to ten
+    times slower on x86 (measured: ``benchmarks/denormal.py``), for no difference in its
+    results. Threads created afterwards (the intra-op pool, loader workers) inherit it.
+    """
+    import torch
+
+    torch.set_flush_denormal(True)  # False where unsupported; nothing else to do then
     tasks = registry("task")
     name = cfg.task.name
     entry = tasks.describe(name)

@@ -62,3 +62,18 @@ def test_unknown_task_name_is_explained(tmp_path):
     result = revlight_cli("task.name=lst", tmp_path=tmp_path)
     assert result.returncode != 0
     assert "no task 'lst'; registered:" in result.stderr and "did you mean 'list'" in result.stderr
+
+
+def test_a_task_runs_with_denormals_flushed(capsys):
+    import torch
+
+    import revlight
+    from revlight.app import run
+
+    if not torch.set_flush_denormal(False):
+        pytest.skip("this CPU cannot flush denormals")
+    tiny = torch.tensor([1e-30]) * 1e-10  # 1e-40: a denormal float32
+    assert tiny.item() != 0.0
+    run(revlight.compose(["task=list"]))  # in this process
+    capsys.readouterr()
+    assert (torch.tensor([1e-30]) * 1e-10).item() == 0.0
