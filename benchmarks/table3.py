@@ -44,6 +44,7 @@ def main() -> None:
     parser.add_argument("--data-option", action="append", default=[], metavar="KEY=VALUE",
                         help="a data override for training and testing, e.g. data.textures=rich "
                              "(repeatable; give benchmarks/table1.py the same)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the trainings")
     parser.add_argument("--out", default="outputs/table3")
     args = parser.parse_args()
     table1, out = Path(args.table1), Path(args.out)
@@ -68,7 +69,8 @@ def main() -> None:
             "task=train_stereo", f"backbone={args.backbone}", *supervision,
             f"data.limit={args.frames}", "data.split=training", *args.data_option, "logger=none",
             f"trainer.max_steps={args.steps}", "trainer.max_epochs=-1", f"task.crop=[{crop[0]},{crop[1]}]",
-            f"task.lr={args.lr}", "task.lr_milestones=[1000000]", f"output_dir={out / tag}"]))
+            f"task.lr={args.lr}", "task.lr_milestones=[1000000]", f"seed={args.seed}",
+            f"output_dir={out / tag}"]))
         seconds = time.perf_counter() - start
         test = run(revlight.compose([
             "task=evaluate", f"backbone={args.backbone}", "data.split=testing", *args.data_option,
