@@ -27,9 +27,10 @@ def run(cfg: DictConfig) -> Any:
     """Run the task the config names (``cfg.task.name``) and return what it returns.
 
     Denormal floats (below 1.2e-38 in float32) are flushed to zero on the CPU first: a
-    network whose activations or gradients drift into that range otherwise trains up to ten
+    network whose activations or gradients drift into that range otherwise trains 5 to 14
     times slower on x86 (measured: ``benchmarks/denormal.py``), for no difference in its
-    results. Threads created afterwards (the intra-op pool, loader workers) inherit it.
+    results. Threads and forked processes created afterwards (the intra-op pool, loader
+    workers) inherit the mode; freshly spawned interpreters do not.
     """
     import torch
 
