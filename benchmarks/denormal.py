@@ -64,8 +64,8 @@ def main() -> None:
     else:
         checkpoint = read_checkpoint(args.ckpt)
         backbone = dict(checkpoint["hyper_parameters"]["backbone"])
-        name = args.backbone or backbone.pop("name")
-        backbone.pop("name", None)
+        name = backbone.pop("name")
+        name = args.backbone or name
         net = backbone_from_checkpoint(name, checkpoint, args.ckpt, **backbone)
     net.train()
     split = Path(args.root or revlight.compose([]).data.root) / "training"
