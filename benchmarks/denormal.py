@@ -24,8 +24,6 @@ import sys
 import time
 from pathlib import Path
 
-TINY = 1.1754944e-38  # the smallest normal float32
-
 
 def main() -> None:
     import torch
@@ -76,6 +74,7 @@ def main() -> None:
         return torch.stack([torch.from_numpy(f).permute(2, 0, 1)[:, :h, :w] for f in frames])
 
     left, right = views("image_2"), views("image_3")
+    smallest_normal = torch.finfo(torch.float32).tiny
     times, tiny, total = [], 0, 0
     for step in range(args.steps + 1):
         net.zero_grad(set_to_none=True)
@@ -87,7 +86,7 @@ def main() -> None:
     for p in net.parameters():
         if p.grad is not None:
             g = p.grad.abs()
-            tiny += int(((g > 0) & (g < TINY)).sum())
+            tiny += int(((g > 0) & (g < smallest_normal)).sum())
             total += g.numel()
     print(f"| {args.mode} | {sum(times) / len(times):.3f} | {100 * tiny / max(total, 1):.4f}% |")
 
