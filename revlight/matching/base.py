@@ -132,18 +132,16 @@ def winner_take_all(cost: Tensor, chunk_elements: int = CHUNK_ELEMENTS) -> Match
 
 
 def fast_winner_take_all(cost: Tensor) -> Matching:
-    """:func:`winner_take_all` of a volume whose impossible candidates (x < d) are +inf.
+    """:func:`winner_take_all`, bit for bit, without its gather over the whole volume.
 
-    The result is the shared function's, bit for bit, but needs no gather: the right
-    view's costs ``cost[:, d, y, x + d]`` are one strided view of the volume. Where
-    ``x + d >= W`` that view runs into row y + 1 at column ``x + d - W < d``, an impossible
-    candidate that is +inf, just what the shared function puts there. The last row, whose
-    overrun would leave the plane, goes through the shared function, and so do volumes
-    whose rows are not laid out one after another.
+    The right view's costs ``cost[:, d, y, x + d]`` are one strided view of the volume.
+    Where ``x + d >= W`` that view runs into row y + 1 at column ``x + d - W``; those
+    entries are masked to +inf in the last ``D`` columns, the only ones where they occur
+    (a small copy), and the last row, whose overrun would leave the plane, goes through the
+    shared function, as do volumes whose rows are not laid out one after another.
 
     Args:
-        cost: B x (D+1) x H x W, +inf where x - d < 0, finite (no NaN) where x - d >= 0,
-            as BM's and SGM's volumes are.
+        cost: B x (D+1) x H x W, no NaN.
 
     Returns:
         Matching(disparity, disparity_right, cost).
@@ -154,13 +152,20 @@ def fast_winner_take_all(cost: Tensor) -> Matching:
         return winner_take_all(cost)
     left = _argmin_or_zero(cost)
     right = torch.empty_like(left)
-    # Candidates d >= W are impossible everywhere; without them x + d < 2W, so the overrun
-    # is at most one row.
+    # Candidates d >= W are impossible for the right view everywhere; without them
+    # x + d < 2W, so the overrun is at most one row.
+    nd = min(ncand, width)
     above = cost.as_strided(
-        (batch, min(ncand, width), height - 1, width), (s_b, s_d + s_x, s_y, s_x),
-        cost.storage_offset(),
+        (batch, nd, height - 1, width), (s_b, s_d + s_x, s_y, s_x), cost.storage_offset(),
     )
-    right[:, :, :-1] = _argmin_or_zero(above)
+    first = width - nd + 1  # the first column some candidate d < nd overruns from
+    right[:, :, :-1, :first] = _argmin_or_zero(above[..., :first])
+    if first < width:
+        x = torch.arange(first, width, device=cost.device)
+        d = torch.arange(nd, device=cost.device)
+        overrun = (x[None, :] + d[:, None] >= width).view(1, nd, 1, width - first)
+        strip = torch.where(overrun, torch.inf, above[..., first:])
+        right[:, :, :-1, first:] = _argmin_or_zero(strip)
     right[:, :, -1:] = winner_take_all(cost[:, :, -1:]).disparity_right
     return Matching(disparity=left, disparity_right=right, cost=cost)
 

@@ -1,10 +1,17 @@
 """Census block matching (BM): 5 x 5 census Hamming costs summed over a box, then WTA.
 
-The cost volume is B x (max_disp+1) x H x W float32, contiguous (349 MiB at KITTI size,
-1242 x 375 with max_disp 192). Boxes cut by the image border or by the impossible columns
-``x - d < 0`` use their valid cells only, rescaled to the full box (see
-:mod:`revlight.matching.census`), so every candidate with ``x - d >= 0`` is finite, d = 0
-everywhere, and the rest is +inf.
+By default (``edges="authors"``, ``grey="opencv"``) the costs are those of the BMVC 2017
+program (Tosi et al., "Learning confidence measures in the wild") that made the paper's BM/W
+proxies: census on OpenCV's 8-bit grey with ties setting the bit, codes 0 within 2 px of the
+border, a right column ``x - d < 0`` replaced by column 0, boxes summed over their in-image
+cells, and the sums divided by 600 (24 bits x 25 cells) so costs lie in [0, 1]. The volume is
+B x (max_disp+1) x H x W float32, contiguous (349 MiB at KITTI size, 1242 x 375 with
+max_disp 192), finite everywhere.
+
+``edges="valid"`` is revlight's own treatment: candidates ``x - d < 0`` are +inf (the
+matcher contract's impossible candidates) and boxes cut by the border or by those columns
+use their valid cells rescaled to the full box (see :mod:`revlight.matching.census`), so the
+left border is not biased towards any disparity.
 """
 
 from __future__ import annotations
@@ -15,12 +22,18 @@ from torch import Tensor
 from revlight.matching.base import Matcher, Matching, check_pair, fast_winner_take_all
 from revlight.matching.census import (
     CensusCosts,
+    census_bits,
     census_cost_volume,
     census_transform,
     check_block,
     check_census_window,
+    check_edges,
+    opencv_grey,
     to_grey,
 )
+
+#: Grey conversions BM can match on.
+GREYS = ("opencv", "luma")
 
 
 class BlockMatcher(Matcher):
@@ -30,28 +43,53 @@ class BlockMatcher(Matcher):
         max_disp: the largest candidate disparity.
         census_window: census window side (3 or 5).
         block: side of the box the per-pixel Hamming costs are summed over (odd).
+        edges: ``"authors"`` (the program's border and ``x - d < 0`` handling) or
+            ``"valid"`` (+inf for ``x - d < 0``, boxes rescaled from their valid cells); see
+            the module docstring.
+        grey: ``"opencv"``: census on the 8-bit grey levels of OpenCV's
+            ``cvtColor(BGR2GRAY)``, as the program; ``"luma"``: on the float ITU-R 601 luma.
     """
 
-    def __init__(self, max_disp: int = 192, census_window: int = 5, block: int = 5) -> None:
+    def __init__(
+        self, max_disp: int = 192, census_window: int = 5, block: int = 5,
+        edges: str = "authors", grey: str = "opencv",
+    ) -> None:
         super().__init__(max_disp)
         self.census_window = check_census_window(census_window)
         self.block = check_block(block)
+        self.edges = check_edges(edges)
+        if grey not in GREYS:
+            raise ValueError(f"grey must be one of {', '.join(GREYS)}, got {grey!r}")
+        self.grey = grey
+        # Costs on the program's scale: box sums of Hamming distances / (bits x cells).
+        self.scale = 1.0 / (census_bits(census_window) * block * block)
 
     def __repr__(self) -> str:
         return (
             f"{type(self).__name__}(max_disp={self.max_disp}, census_window="
-            f"{self.census_window}, block={self.block})"
+            f"{self.census_window}, block={self.block}, edges={self.edges!r}, "
+            f"grey={self.grey!r})"
         )
 
     def census(self, image: Tensor) -> Tensor:
-        """Census codes B x 1 x H x W int32 of an image B x 3 x H x W (or B x 1 x H x W)."""
-        return census_transform(to_grey(image), self.census_window)
+        """Census codes B x 1 x H x W int32 of an image B x 3 x H x W (or B x 1 x H x W).
+
+        A bit is set when the neighbour is not brighter than the centre (ties set it), as in
+        the program; with ``edges="authors"`` the codes within ``census_window // 2`` of the
+        border are 0.
+        """
+        grey = opencv_grey(image) if self.grey == "opencv" else to_grey(image)
+        return census_transform(grey, self.census_window, inclusive=True,
+                                zero_border=self.edges == "authors")
 
     def cost_volume(self, left: Tensor, right: Tensor) -> Tensor:
-        """B x (max_disp+1) x H x W float32 box-summed census costs; +inf where x - d < 0."""
+        """B x (max_disp+1) x H x W float32 box-summed census costs in [0, 1].
+
+        ``edges="valid"``: +inf where x - d < 0; ``"authors"``: finite everywhere.
+        """
         check_pair(left, right)
         return census_cost_volume(self.census(left), self.census(right), self.max_disp,
-                                  self.block)
+                                  self.block, self.edges, self.scale)
 
     def __call__(self, left: Tensor, right: Tensor) -> Matching:
         """Match a pair: :class:`Matching` with both views' disparities and the volume.
@@ -65,15 +103,21 @@ class BlockMatcher(Matcher):
     def self_cost_min(self, image: Tensor, radius: int) -> Tensor:
         """The lowest cost of matching an image against itself at a nonzero horizontal shift.
 
-        For pixel x: min over shifts s in [-radius, radius], s != 0, with x - s inside the
-        image, of the BM cost (same census and box) of x against x - s. Used by WILD's DSM.
-        Negative shifts need no extra work: the box cost of x at -s equals the cost of x + s
-        at +s (the same pairs of columns), so each positive shift's plane updates the running
-        minimum at both places, and no volume is stored.
+        For pixel x: min over shifts s in [-radius, radius], s != 0, of the BM cost (same
+        census, box and scale) of x against x - s. Used by WILD's DSM.
+
+        With ``edges="authors"`` every shift counts, a column x - s outside the image being
+        replaced by column 0, as the program's self-matching volumes do. With
+        ``edges="valid"`` only shifts with x - s inside the image count. Negative shifts need
+        little extra work: the box cost of x at -s equals the cost of x + s at +s (the same
+        pairs of columns), so each positive shift's plane updates the running minimum at
+        both places; with ``"authors"`` that holds where neither box reaches a column
+        replaced by column 0, and the few columns near the borders where it does not are
+        computed directly. No volume is stored.
 
         Args:
             image: B x 3 x H x W (or B x 1 x H x W) float in [0, 1].
-            radius: the largest |shift|, a positive integer (capped at W - 1).
+            radius: the largest |shift|, a positive integer (capped at W - 1 for "valid").
 
         Returns:
             B x 1 x H x W float32; +inf where no shift is possible (an image 1 px wide).
@@ -82,9 +126,14 @@ class BlockMatcher(Matcher):
             raise ValueError(f"radius must be a positive integer, got {radius!r}")
         check_pair(image, image)
         codes = self.census(image)
-        costs = CensusCosts(codes, codes, self.block)
+        costs = CensusCosts(codes, codes, self.block, self.edges, self.scale)
         width = codes.shape[-1]
         best = torch.full(codes.shape, torch.inf, dtype=torch.float32, device=image.device)
+        if self.edges == "authors":
+            for s in range(1, radius + 1):
+                torch.minimum(best, costs.plane(s), out=best)
+                torch.minimum(best, costs.plane(-s), out=best)
+            return best
         for s in range(1, min(radius, width - 1) + 1):
             # Columns s..W-1 at shift +s hold the costs of columns 0..W-1-s at shift -s.
             plane = costs.plane(s)[..., s:]

@@ -30,6 +30,11 @@ from torch import Tensor
 #: ITU-R BT.601 luma weights of R, G, B.
 LUMA_601 = (0.299, 0.587, 0.114)
 
+#: OpenCV's fixed-point weights of R, G, B for 8-bit ``cvtColor(..., COLOR_BGR2GRAY)``: the
+#: grey level is ``(R * 9798 + G * 19235 + B * 3735 + 2**14) >> 15`` (OpenCV 4 and 5).
+OPENCV_GREY = (9798, 19235, 3735)
+_OPENCV_GREY_SHIFT = 15
+
 #: Census windows whose codes fit a non-negative int32.
 CENSUS_WINDOWS = (3, 5)
 
@@ -51,6 +56,32 @@ def to_grey(image: Tensor) -> Tensor:
     return r * image[:, 0:1] + g * image[:, 1:2] + b * image[:, 2:3]
 
 
+def opencv_grey(image: Tensor) -> Tensor:
+    """The 8-bit grey levels OpenCV's ``cvtColor(COLOR_BGR2GRAY)`` gives for an image.
+
+    The image is first quantised to 8 bits (``round(255 * x)``, as the PNG it came from), then
+    weighted in OpenCV's fixed point with its rounding, so the levels are the integers the
+    BMVC 2017 program matches on.
+
+    Args:
+        image: B x C x H x W float in [0, 1], C = 3 (RGB) or 1 (quantised only).
+
+    Returns:
+        B x 1 x H x W float32 holding integers 0..255.
+    """
+    if image.dim() != 4 or image.shape[1] not in (1, 3):
+        raise ValueError(
+            f"opencv_grey needs B x 3 x H x W or B x 1 x H x W, got {tuple(image.shape)}"
+        )
+    levels = torch.round(image.to(torch.float32) * 255.0).clamp_(0, 255).to(torch.int32)
+    if levels.shape[1] == 1:
+        return levels.to(torch.float32)
+    r, g, b = OPENCV_GREY
+    grey = levels[:, 0:1] * r + levels[:, 1:2] * g + levels[:, 2:3] * b
+    grey += 1 << (_OPENCV_GREY_SHIFT - 1)
+    return torch.bitwise_right_shift(grey, _OPENCV_GREY_SHIFT).to(torch.float32)
+
+
 def check_census_window(window: int) -> int:
     """The window if it is a supported census window (3 or 5), else ValueError."""
     if isinstance(window, bool) or window not in CENSUS_WINDOWS:
@@ -65,12 +96,20 @@ def census_bits(window: int) -> int:
     return check_census_window(window) ** 2 - 1
 
 
-def census_transform(grey: Tensor, window: int = 5) -> Tensor:
+def census_transform(
+    grey: Tensor, window: int = 5, inclusive: bool = False, zero_border: bool = False
+) -> Tensor:
     """Census codes of a grey image (bit order in the module docstring).
 
     Args:
         grey: B x 1 x H x W float.
         window: census window side, 3 or 5.
+        inclusive: set a bit when the neighbour is not brighter than the centre (centre >=
+            neighbour: ties set it), as the BMVC 2017 program does; by default only a
+            strictly darker neighbour sets it.
+        zero_border: code 0 for the pixels within ``window // 2`` of the image border, which
+            the program leaves unset (its buffers start zeroed); by default the border is
+            replicated and every pixel gets a code.
 
     Returns:
         B x 1 x H x W int32 codes.
@@ -89,9 +128,15 @@ def census_transform(grey: Tensor, window: int = 5) -> Tensor:
         for dx in range(window):
             if dy == r and dx == r:
                 continue
-            darker = padded[..., dy:dy + height, dx:dx + width] < grey
+            neighbour = padded[..., dy:dy + height, dx:dx + width]
+            darker = neighbour <= grey if inclusive else neighbour < grey
             code |= darker.to(torch.int32) << bit
             bit -= 1
+    if zero_border:
+        code[..., :r, :] = 0
+        code[..., max(height - r, 0):, :] = 0
+        code[..., :, :r] = 0
+        code[..., :, max(width - r, 0):] = 0
     return code
 
 
@@ -155,19 +200,45 @@ def _edge_scale(n: int, r: int, block: int, device: torch.device) -> Tensor:
     return block / inside.to(torch.float32)
 
 
+#: How cost boxes meet the image border and the columns x - d < 0 (see CensusCosts).
+EDGES = ("valid", "authors")
+
+
+def check_edges(edges: str) -> str:
+    """The edges mode if it is one of :data:`EDGES`, else ValueError."""
+    if edges not in EDGES:
+        raise ValueError(f"edges must be one of {', '.join(EDGES)}, got {edges!r}")
+    return edges
+
+
 class CensusCosts:
     """The census costs of a pair, one candidate disparity at a time, in reused buffers.
 
     Each :meth:`plane` call is vectorised over batch x rows x columns; the buffers (a few
     B x H x W images) are allocated once, so a loop over candidates allocates nothing.
 
+    Two ways to treat the edges:
+
+    - ``"valid"``: candidates with ``x - d < 0`` are impossible (+inf), and a box cut by the
+      image border or by those columns sums its valid cells, rescaled to the full box (the
+      module docstring).
+    - ``"authors"``: as the BMVC 2017 program: a right column ``x - d`` outside the image is
+      replaced by column 0, so every candidate is finite, and a box cut by the image border
+      sums its in-image cells without rescaling (zero outside).
+
     Args:
         left_census: B x 1 x H x W int32 codes of the left view.
         right_census: B x 1 x H x W int32 codes of the right view.
         block: odd side of the box the Hamming distances are summed over (1: per pixel).
+        edges: ``"valid"`` or ``"authors"`` (above).
+        scale: factor applied to every cost (float32 multiply; the program's 1 / 600 puts
+            5 x 5 boxes of 24-bit distances into [0, 1]).
     """
 
-    def __init__(self, left_census: Tensor, right_census: Tensor, block: int = 1) -> None:
+    def __init__(
+        self, left_census: Tensor, right_census: Tensor, block: int = 1, edges: str = "valid",
+        scale: float = 1.0,
+    ) -> None:
         if left_census.shape != right_census.shape or left_census.dim() != 4 or (
             left_census.shape[1] != 1
         ):
@@ -179,13 +250,21 @@ class CensusCosts:
             if codes.dtype != torch.int32:
                 raise TypeError(f"census codes must be int32, got {codes.dtype}")
         self.block = check_block(block)
+        self.edges = check_edges(edges)
+        self.scale = float(scale)
         self.left = left_census
         batch, _, height, width = left_census.shape
         self.shape = (batch, 1, height, width)
         r = self.r = block // 2
         device = left_census.device
-        # Right codes shifted by d are the view [W - d, 2W - d) of one padded copy.
-        self._right = F.pad(right_census, (width, 0))
+        # Right codes shifted by d (-W < d < W) are the view [W - d, 2W - d) of one padded
+        # copy: zeros left of it ("valid" masks those columns anyway), or, for "authors",
+        # column 0 on both sides.
+        if self.edges == "authors":
+            first = right_census[..., :1].expand(batch, 1, height, width)
+            self._right = torch.cat([first, right_census, first], dim=3)
+        else:
+            self._right = F.pad(right_census, (width, 0))
         # Hamming distances live inside a zero border, so box sums need no padding step.
         self._padded = torch.zeros(
             batch, 1, height + 2 * r, width + 2 * r, dtype=torch.int32, device=device
@@ -206,32 +285,46 @@ class CensusCosts:
         """The costs of candidate d: left x against right x - d.
 
         Args:
-            d: candidate disparity, >= 0.
+            d: candidate disparity, >= 0 (negative shifts too with ``edges="authors"``,
+                which self-matching uses).
             out: B x 1 x H x W float32 to write into (a view of a volume); default an
                 internal buffer that the next call overwrites.
 
         Returns:
-            B x 1 x H x W float32, +inf where ``x - d < 0``.
+            B x 1 x H x W float32; +inf where ``x - d < 0`` with ``edges="valid"``.
         """
         out = self._plane if out is None else out
         batch, _, height, width = self.shape
-        if d >= width:
+        authors = self.edges == "authors"
+        if not authors and d < 0:
+            raise ValueError(f"negative shifts need edges='authors', got d={d}")
+        if not authors and d >= width:
             return out.fill_(torch.inf)
         diff = self._diff
-        torch.bitwise_xor(self.left, self._right[..., width - d:2 * width - d], out=diff)
+        if abs(d) >= width:  # every right column is outside: column 0 throughout
+            right = self._right[..., :1].expand(batch, 1, height, width)
+        else:
+            right = self._right[..., width - d:2 * width - d]
+        torch.bitwise_xor(self.left, right, out=diff)
         popcount_(diff, self._scratch)
         if self.block == 1:
-            out.copy_(diff)
+            torch.mul(diff, self.scale, out=out)
+        elif authors:
+            torch.mul(self._box_sums(), self.scale, out=out)
         else:
-            self._box_sum(d, out)
-        out[..., :d] = torch.inf
+            self._diff[..., :d] = 0  # impossible cells take no part in any box
+            out.copy_(self._box_sums())
+            self._rescale(d, out)
+            if self.scale != 1.0:
+                out *= self.scale
+        if not authors:
+            out[..., :d] = torch.inf
         return out
 
-    def _box_sum(self, d: int, out: Tensor) -> None:
-        """Box sums of the valid cells (x >= d, inside the image) rescaled to the full box."""
-        block, r = self.block, self.r
+    def _box_sums(self) -> Tensor:
+        """The box sums of the distances (zero outside the image), int32 B x 1 x H x W."""
+        block = self.block
         height, width = self.shape[-2:]
-        self._diff[..., :d] = 0  # impossible cells take no part in any box
         padded, rows, box = self._padded, self._rows, self._box
         torch.add(padded[..., 0:width], padded[..., 1:width + 1], out=rows)
         for k in range(2, block):
@@ -239,7 +332,12 @@ class CensusCosts:
         torch.add(rows[..., 0:height, :], rows[..., 1:height + 1, :], out=box)
         for k in range(2, block):
             box += rows[..., k:k + height, :]
-        out.copy_(box)
+        return box
+
+    def _rescale(self, d: int, out: Tensor) -> None:
+        """Box sums of the valid cells (x >= d, inside the image) rescaled to the full box."""
+        r = self.r
+        height, width = self.shape[-2:]
         # Boxes cut by a border: count = rows inside x columns inside, both separable.
         if height > 2 * r:
             out[..., :r, :] *= self._row_scale[:r]
@@ -255,7 +353,8 @@ class CensusCosts:
 
 
 def census_cost_volume(
-    left_census: Tensor, right_census: Tensor, max_disp: int, block: int = 1
+    left_census: Tensor, right_census: Tensor, max_disp: int, block: int = 1,
+    edges: str = "valid", scale: float = 1.0,
 ) -> Tensor:
     """Census Hamming cost volume, optionally summed over a box (see the module docstring).
 
@@ -267,17 +366,21 @@ def census_cost_volume(
         right_census: B x 1 x H x W int32 codes of the right view.
         max_disp: the largest candidate D.
         block: odd side of the aggregation box (1: per-pixel Hamming distance).
+        edges: ``"valid"`` or ``"authors"``, as :class:`CensusCosts`.
+        scale: factor applied to every cost.
 
     Returns:
-        B x (D+1) x H x W float32, contiguous (lower = better), +inf where ``x - d < 0``;
-        d = 0 is finite everywhere. Integer valued away from borders (exact in float32).
+        B x (D+1) x H x W float32, contiguous (lower = better). ``"valid"``: +inf where
+        ``x - d < 0``, d = 0 finite everywhere, integer valued away from borders (exact in
+        float32) when ``scale`` is 1. ``"authors"``: finite everywhere.
     """
-    costs = CensusCosts(left_census, right_census, block)
+    costs = CensusCosts(left_census, right_census, block, edges, scale)
     batch, _, height, width = costs.shape
     cost = torch.empty(
         (batch, max_disp + 1, height, width), dtype=torch.float32, device=left_census.device
     )
-    for d in range(min(max_disp, width - 1) + 1):
+    last = max_disp if costs.edges == "authors" else min(max_disp, width - 1)
+    for d in range(last + 1):
         costs.plane(d, out=cost[:, d:d + 1])
-    cost[:, width:] = torch.inf  # candidates that no column can take
+    cost[:, last + 1:] = torch.inf  # "valid": candidates that no column can take
     return cost
