@@ -135,11 +135,15 @@ def window_sum(values: Tensor, window: int) -> Tensor:
     return mean * float(window * window)
 
 
-def _neighbours(disp: Tensor, window: int) -> Iterator[Tensor]:
-    """Each offset's shifted copy of ``disp`` over the window (views, NaN outside the image)."""
+def _neighbours(disp: Tensor, window: int, replicate: bool = False) -> Iterator[Tensor]:
+    """Each offset's shifted copy of ``disp`` over the window (views; NaN outside the image,
+    or the nearest border value with ``replicate``)."""
     r = window // 2
     height, width = disp.shape[2:]
-    padded = F.pad(disp.to(torch.float32), (r, r, r, r), value=math.nan)
+    if replicate:
+        padded = F.pad(disp.to(torch.float32), (r, r, r, r), mode="replicate")
+    else:
+        padded = F.pad(disp.to(torch.float32), (r, r, r, r), value=math.nan)
     for dy in range(window):
         for dx in range(window):
             yield padded[:, :, dy:dy + height, dx:dx + width]
@@ -152,71 +156,113 @@ def _counter(disp: Tensor, window: int) -> Tensor:
 
 
 # -- the measures -----------------------------------------------------------------------------
-def lrc(disp_l: Tensor, disp_r: Tensor, tolerance: float = 1.0) -> Tensor:
+def lrc(
+    disp_l: Tensor, disp_r: Tensor, tolerance: float = 1.0, require_valid: bool = True
+) -> Tensor:
     """LRC, binary: 1 where ``|d_L(x) - d_R(x - round(d_L(x)))| <= tolerance``.
 
-    See :func:`revlight.filters.lrc.left_right_check` (matches outside the image and invalid
-    disparities on either side fail).
+    See :func:`revlight.filters.lrc.left_right_check`: matches outside the image fail, and
+    so, with ``require_valid``, do invalid disparities (0) on either side. Without it, as in
+    the BMVC 2017 program, a 0 is a disparity like any other (a right 0 then confirms a left
+    1).
 
     Returns:
         B x 1 x H x W float32 of 0/1.
     """
-    return left_right_check(disp_l, disp_r, tolerance).to(torch.float32)
+    if require_valid:
+        return left_right_check(disp_l, disp_r, tolerance).to(torch.float32)
+    width = disp_l.shape[3]
+    target = _target(disp_l)
+    inside = (target >= 0) & (target < width)
+    right_at = disp_r.gather(3, target.clamp(0, width - 1))
+    return (inside & ((disp_l - right_at).abs() <= tolerance)).to(torch.float32)
 
 
-def uniqueness(cost: Tensor, disp_l: Tensor) -> Tensor:
+def uniqueness(cost: Tensor, disp_l: Tensor, ties: str = "all") -> Tensor:
     """UC, binary: the uniqueness constraint.
 
     The left pixels of a row that map to the same right pixel x - round(d1) compete; the
     ones with the lowest c1 keep the flag (a scatter-amin of c1 onto the target columns,
-    then a comparison). Ties: every pixel whose c1 equals the lowest one keeps the flag
-    (none of them is beaten by a strictly better match). Pixels with an invalid disparity
-    (<= 0), a non-finite c1 or a target outside the image take no part and get 0.
+    then a comparison). Pixels with a non-finite c1 or a target outside the image take no
+    part and get 0.
 
     Args:
         cost: B x (D+1) x H x W.
         disp_l: B x 1 x H x W left disparities.
+        ties: ``"all"``: every pixel whose c1 equals the lowest one keeps the flag (none of
+            them is beaten by a strictly better match), and pixels with an invalid disparity
+            (<= 0) take no part. ``"first"``: as the BMVC 2017 program's left-to-right scan,
+            only the leftmost of the tied pixels keeps it, and pixels at d1 = 0 compete too.
 
     Returns:
         B x 1 x H x W float32 of 0/1.
     """
+    _check_ties(ties)
     c1 = matched_cost(cost, disp_l)
     width = disp_l.shape[3]
     target = _target(disp_l)
-    valid = (disp_l > 0) & torch.isfinite(c1) & (target >= 0) & (target < width)
+    valid = torch.isfinite(c1) & (target >= 0) & (target < width)
+    if ties == "all":
+        valid &= disp_l > 0
     key = torch.where(valid, c1, torch.inf)
     target = target.clamp_(0, width - 1)
     best = torch.full_like(key, torch.inf).scatter_reduce_(3, target, key, "amin")
-    return (valid & (key <= best.gather(3, target))).to(torch.float32)
+    keep = valid & (key <= best.gather(3, target))
+    if ties == "first":
+        x = torch.arange(width, device=disp_l.device).expand_as(target)
+        column = torch.where(keep, x, width)
+        first = torch.full_like(column, width).scatter_reduce_(3, target, column, "amin")
+        keep &= x == first.gather(3, target)
+    return keep.to(torch.float32)
 
 
-def median_consistency(disp_l: Tensor, window: int = 11, tolerance: float = 1.0) -> Tensor:
+#: How ties are broken in WILD: every tied pixel, or the first in raster order (the program).
+TIES = ("all", "first")
+
+
+def _check_ties(ties: str) -> None:
+    if ties not in TIES:
+        raise ValueError(f"ties must be one of {', '.join(TIES)}, got {ties!r}")
+
+
+def median_consistency(
+    disp_l: Tensor, window: int = 11, tolerance: float = 1.0, border: str = "valid"
+) -> Tensor:
     """MED, binary: 1 where ``|d1 - median of d1 over the window| <= tolerance``.
 
-    Valid-only borders: the median is over the window's in-image pixels; with an even
-    count (only at borders) it is the lower median, the value of rank ceil(n / 2), as
-    ``torch.median``. Computed without sorting: the median lies in [d1 - t, d1 + t] exactly
-    when at least ceil(n / 2) window values are <= d1 + t and fewer than ceil(n / 2) are
-    < d1 - t.
+    Computed without sorting: the median lies in [d1 - t, d1 + t] exactly when at least
+    rank window values are <= d1 + t and fewer than rank are < d1 - t.
 
     Args:
         disp_l: B x 1 x H x W.
         window: odd side of the window (the paper's 11).
         tolerance: pixels.
+        border: ``"valid"``: the median is over the window's in-image pixels; with an even
+            count (only at borders) it is the lower median, the value of rank ceil(n / 2), as
+            ``torch.median``. ``"replicate"``: as the BMVC 2017 program's OpenCV
+            ``medianBlur``: the map is first saturated to 8 bits (0..255), and the window is
+            filled out by replicating the border, so every median is of ``window**2`` values.
 
     Returns:
         B x 1 x H x W float32 of 0/1.
     """
     _check_disparity(disp_l)
     _check_window(window)
+    if border not in ("valid", "replicate"):
+        raise ValueError(f"border must be 'valid' or 'replicate', got {border!r}")
     d = disp_l.to(torch.float32)
+    if border == "replicate":
+        d = torch.round(d).clamp_(0, 255)
     upper, lower = d + tolerance, d - tolerance
     at_most, below = _counter(d, window), _counter(d, window)
-    for shifted in _neighbours(d, window):
+    for shifted in _neighbours(d, window, replicate=border == "replicate"):
         at_most += shifted <= upper
         below += shifted < lower
-    n = window_count(d.shape[2], d.shape[3], window, d.device)
-    rank = torch.div(n + 1, 2, rounding_mode="floor")
+    if border == "replicate":
+        rank = torch.tensor((window * window + 1) // 2, device=d.device)
+    else:
+        n = window_count(d.shape[2], d.shape[3], window, d.device)
+        rank = torch.div(n + 1, 2, rounding_mode="floor")
     return ((at_most >= rank) & (below < rank)).to(torch.float32)
 
 
@@ -367,31 +413,148 @@ def peak_ratio(cost: Tensor, disp: Tensor) -> Tensor:
     return torch.where(torch.isfinite(c1) & torch.isfinite(c2m), ratio, 0.0)
 
 
-def apkr(cost: Tensor, disp_l: Tensor, window: int = 25) -> Tensor:
-    """APKR: the peak ratio :func:`peak_ratio` summed over the window around each pixel.
+def second_minimum_index(
+    cost: Tensor, disp: Tensor, chunk_elements: int = SCAN_CHUNK
+) -> Tensor:
+    """The candidate of the second local minimum of each cost curve, as the BMVC 2017 program.
 
-    Each pixel's ratio uses its own c1 (at its d1) and c2m (its curve's second local
-    minimum); the map of ratios is then box-summed by :func:`window_sum` (plain sum inside
-    the image, in-image mean times ``window**2`` at the borders). Dividing by the window
-    area would give Kim et al.'s average peak ratio; the ranking is the same.
+    Candidate d is a local minimum when its cost is strictly below both neighbours' (only
+    the one neighbour at d = 0 and d = D). The second one is the lowest local minimum other
+    than the pixel's own candidate round(d1), the first such candidate among equal costs;
+    a curve with none gets candidate 0 (the program's unsigned index, set to -1, saturates
+    to 0). The volume is read in row chunks of about ``chunk_elements`` candidates.
+
+    Args:
+        cost: B x (D+1) x H x W, lower = better.
+        disp: B x 1 x H x W, the disparities d1 whose candidate is excluded.
+        chunk_elements: bound on the elements of one chunk's temporaries.
+
+    Returns:
+        B x 1 x H x W long.
+    """
+    _check_cost(cost, disp)
+    batch, ncand, height, width = cost.shape
+    own = _candidate(disp, ncand)
+    out = torch.zeros(disp.shape, dtype=torch.long, device=cost.device)
+    if ncand < 2:
+        return out
+    rows = max(1, min(height, chunk_elements // max(1, batch * ncand * width)))
+    for y0 in range(0, height, rows):
+        y1 = min(height, y0 + rows)
+        curve = cost[:, :, y0:y1].to(torch.float32)
+        flag = torch.ones(curve.shape, dtype=torch.bool, device=cost.device)
+        flag[:, 1:] &= curve[:, 1:] < curve[:, :-1]
+        flag[:, :-1] &= curve[:, :-1] < curve[:, 1:]
+        flag.scatter_(1, own[:, :, y0:y1], False)
+        value = torch.where(flag, curve, torch.inf)
+        best, index = value.min(dim=1, keepdim=True)  # the first of equal minima
+        out[:, :, y0:y1] = torch.where(torch.isfinite(best), index, 0)
+    return out
+
+
+def apkr(cost: Tensor, disp_l: Tensor, window: int = 25, mode: str = "own") -> Tensor:
+    """APKR: peak ratios (c2m + 0.01) / (c1 + 0.01) summed over the window around each pixel.
 
     Args:
         cost: B x (D+1) x H x W, lower = better.
         disp_l: B x 1 x H x W.
         window: odd side of the window (the paper's 25; 1 gives the plain peak ratio).
+        mode: ``"own"``: each window pixel's own ratio (its c1 at its d1, c2m of its curve's
+            second local minimum, :func:`peak_ratio`), box-summed by :func:`window_sum`
+            (plain sum inside the image, in-image mean times ``window**2`` at the borders):
+            Kim et al.'s average peak ratio times the window area. ``"authors"``: as the
+            BMVC 2017 program: the costs of every in-image window pixel read at the centre
+            pixel's candidates, c1's round(d1) and :func:`second_minimum_index`, their
+            ratios summed (see :func:`apkr_at_centre`).
 
     Returns:
         B x 1 x H x W float32.
     """
     _check_window(window)
+    if mode == "authors":
+        return apkr_at_centre(cost, _candidate(disp_l, cost.shape[1]),
+                              second_minimum_index(cost, disp_l), window)
+    if mode != "own":
+        raise ValueError(f"mode must be 'own' or 'authors', got {mode!r}")
     return window_sum(peak_ratio(cost, disp_l), window)
 
 
-def dsm(cost: Tensor, disp_l: Tensor, ds_left: Tensor, ds_right: Tensor) -> Tensor:
+#: Elements of one chunk of gathered costs in :func:`apkr_at_centre` (16 MiB of float32).
+APKR_CHUNK = 1 << 22
+
+
+def apkr_at_centre(
+    cost: Tensor, c1_index: Tensor, c2m_index: Tensor, window: int = 25,
+    chunk_elements: int = APKR_CHUNK,
+) -> Tensor:
+    """The program's APKR: sum over the window's in-image pixels q of
+    ``(cost[c2m_index(p), q] + 0.01) / (cost[c1_index(p), q] + 0.01)``, for each pixel p.
+
+    The sum is then divided by ``window**2`` and multiplied back in float32, as the program
+    writes it. For each row offset of the window, each pixel's run of ``window`` costs along
+    the row is copied out of an overlapping strided view of a padded slab of the volume
+    (one ``index_select`` per offset and candidate map), so the volume is never gathered
+    element by element; rows are processed in chunks of about ``chunk_elements`` gathered
+    costs. Out-of-image cells are read as cost 0 at both candidates, a ratio of exactly 1,
+    and subtracted at the end.
+
+    Args:
+        cost: B x (D+1) x H x W.
+        c1_index, c2m_index: B x 1 x H x W long candidates in 0..D.
+        window: odd side of the window (the program's 25).
+        chunk_elements: bound on the elements gathered at once.
+
+    Returns:
+        B x 1 x H x W float32.
+    """
+    _check_window(window)
+    batch, ncand, height, width = cost.shape
+    r = window // 2
+    slab_w = width + 2 * r
+    out = torch.empty(c1_index.shape, dtype=torch.float32, device=cost.device)
+    rows = max(1, min(height, chunk_elements // max(1, width * window)))
+    x = torch.arange(width, device=cost.device)
+    eps = torch.tensor(PKR_EPS, dtype=torch.float32)
+    for b in range(batch):
+        for y0 in range(0, height, rows):
+            y1 = min(height, y0 + rows)
+            s0, s1 = max(0, y0 - r), min(height, y1 + r)
+            # The slab of rows y0 - r .. y1 + r, zero outside the image, flat, with room for
+            # the last run.
+            slab = F.pad(cost[b, :, s0:s1].to(torch.float32),
+                         (r, r, r - (y0 - s0), r - (s1 - y1)))
+            slab_h = slab.shape[1]
+            flat = F.pad(slab.reshape(-1), (0, window))
+            runs = flat.as_strided((ncand * slab_h * slab_w, window), (1, 1))
+            first = (x + 0).view(1, width)  # slab column of each pixel's first run cell
+            total = torch.zeros(y1 - y0, width, dtype=torch.float32, device=cost.device)
+            c1 = c1_index[b, 0, y0:y1]
+            c2 = c2m_index[b, 0, y0:y1]
+            for dy in range(window):
+                line = (torch.arange(y1 - y0, device=cost.device) + dy).view(-1, 1)
+                base = line * slab_w + first
+                num = runs.index_select(0, (c2 * slab_h * slab_w + base).reshape(-1))
+                den = runs.index_select(0, (c1 * slab_h * slab_w + base).reshape(-1))
+                num += eps
+                den += eps
+                total += (num / den).view(y1 - y0, width, window).sum(2)
+            out[b, 0, y0:y1] = total
+    inside = window_count(height, width, window, cost.device)
+    out -= window * window - inside  # the out-of-image ratios of exactly 1
+    area = float(window * window)
+    return out / area * area
+
+
+def dsm(
+    cost: Tensor, disp_l: Tensor, ds_left: Tensor, ds_right: Tensor, index: str = "exact"
+) -> Tensor:
     """DSM, distinctive similarity: ``(DS_L(x) * DS_R(x - d1) + 0.001) / (c1**2 + 0.001)``.
 
-    DS_R is read at the right column x - round(d1), clamped into the image. Pixels whose c1
-    is not finite get 0, and so does any NaN.
+    With ``index="exact"`` DS_R is read at the right column x - round(d1), clamped into the
+    image. With ``index="uchar"`` it is read where the BMVC 2017 program reads it: the column
+    is held in an unsigned 8-bit variable, so it is ``(x - d1) mod 256``, and a column past
+    the row's end reads on into the next rows (clamped to the image's last pixel). Pixels
+    whose c1 is not finite get 0, and so does any NaN.
 
     Args:
         cost: B x (D+1) x H x W.
@@ -410,6 +573,15 @@ def dsm(cost: Tensor, disp_l: Tensor, ds_left: Tensor, ds_right: Tensor) -> Tens
         if ds.shape != disp_l.shape:
             raise ValueError(f"{name} must be {tuple(disp_l.shape)}, got {tuple(ds.shape)}")
     width = disp_l.shape[3]
-    right_at = ds_right.to(torch.float32).gather(3, _target(disp_l).clamp_(0, width - 1))
+    if index == "exact":
+        right_at = ds_right.to(torch.float32).gather(3, _target(disp_l).clamp_(0, width - 1))
+    elif index == "uchar":
+        height = disp_l.shape[2]
+        rows = torch.arange(height, device=disp_l.device).view(1, 1, height, 1)
+        flat = (rows * width + _target(disp_l) % 256).clamp_(max=height * width - 1)
+        right_at = ds_right.to(torch.float32).flatten(2).gather(2, flat.flatten(2))
+        right_at = right_at.view(disp_l.shape)
+    else:
+        raise ValueError(f"index must be 'exact' or 'uchar', got {index!r}")
     value = (ds_left.to(torch.float32) * right_at + DSM_EPS) / (c1 * c1 + DSM_EPS)
     return torch.where(torch.isfinite(c1) & ~torch.isnan(value), value, 0.0)

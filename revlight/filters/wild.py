@@ -23,30 +23,48 @@ MEASURES: tuple[str, ...] = ("da", "ds", "lrc", "apkr", "dsm", "uc", "med")
 BINARY: frozenset[str] = frozenset({"lrc", "uc", "med"})
 
 
-def top_share(values: Tensor, top: float) -> Tensor:
+def top_share(values: Tensor, top: float, ties: str = "all") -> Tensor:
     """Marks, per image, the pixels whose value is among the top ``top`` share.
 
-    The threshold is the k-th largest value of the image, k = ceil(top * H * W); every pixel
-    at or above it is marked, so ties at the threshold are all marked (the share can then
-    exceed ``top``). NaN ranks lowest.
+    NaN ranks lowest.
 
     Args:
         values: B x 1 x H x W.
         top: share in (0, 1].
+        ties: ``"all"``: the threshold is the k-th largest value of the image,
+            k = ceil(top * H * W), and every pixel at or above it is marked, so ties at the
+            threshold are all marked (the share can then exceed ``top``). ``"first"``: as the
+            BMVC 2017 program, exactly k = floor(top * H * W) + 1 pixels (the product in
+            float32), the first ones of a sort by decreasing value in which tied pixels keep
+            their raster order (what the program's merge sort, then reversed, leaves).
 
     Returns:
         bool B x 1 x H x W.
     """
+    confidence._check_ties(ties)
     batch = values.shape[0]
     flat = torch.nan_to_num(values.reshape(batch, -1).to(torch.float32), nan=-math.inf)
     count = flat.shape[1]
-    k = min(count, max(1, math.ceil(top * count - 1e-9)))
-    threshold = flat.kthvalue(count - k + 1, dim=1).values  # the k-th largest
-    return (flat >= threshold[:, None]).view(values.shape)
+    if ties == "first":
+        product = torch.tensor(count, dtype=torch.float32) * torch.tensor(top, dtype=torch.float32)
+        k = min(count, int(math.floor(product.item())) + 1)
+    else:
+        k = min(count, max(1, math.ceil(top * count - 1e-9)))
+    threshold = flat.kthvalue(count - k + 1, dim=1).values[:, None]  # the k-th largest
+    if ties == "all":
+        return (flat >= threshold).view(values.shape)
+    above = flat > threshold
+    at = flat == threshold
+    # The tied pixels fill the remaining places in raster order.
+    room = k - above.sum(1, keepdim=True)
+    return (above | (at & (at.cumsum(1) <= room))).view(values.shape)
 
 
 class WILD:
     """``filter=wild``: keep the pixels every chosen confidence measure trusts.
+
+    The defaults reproduce the BMVC 2017 program (Tosi et al.) the paper ran; four options
+    keep revlight's own variants, each changing one thing:
 
     Args:
         measures: which of da, ds, lrc, apkr, dsm, uc, med to use (all seven by default, as
@@ -55,6 +73,19 @@ class WILD:
         tolerance: LRC and MED tolerance in pixels (the paper's 1).
         med_window, da_window, ds_window, apkr_window: odd window sides of MED, DA, DS
             (11) and APKR (25).
+        apkr_mode: ``"authors"``: the window's costs read at the centre pixel's c1 and c2m
+            candidates (the program); ``"own"``: the box sum of each pixel's own peak ratio
+            (Kim et al.'s average peak ratio). See :func:`confidence.apkr`.
+        ties: ``"first"``: a top share holds exactly floor(top * N) + 1 pixels, ties in
+            raster order, and UC keeps the leftmost of tied matches (the program);
+            ``"all"``: every pixel tied at the threshold or for the best match is kept.
+        med_border: ``"replicate"``: MED's median of the 8-bit map with replicated borders,
+            as OpenCV's ``medianBlur`` in the program; ``"valid"``: the median of the
+            in-image pixels.
+        dsm_index: ``"uchar"``: DSM reads the right view at column (x - d1) mod 256, as the
+            program's 8-bit index does; ``"exact"``: at x - d1.
+        lrc_valid: LRC also fails where either view's disparity is 0 (revlight's); off by
+            default, as the program, where a right 0 confirms a left 1.
     """
 
     def __init__(
@@ -66,6 +97,11 @@ class WILD:
         da_window: int = 11,
         ds_window: int = 11,
         apkr_window: int = 25,
+        apkr_mode: str = "authors",
+        ties: str = "first",
+        med_border: str = "replicate",
+        dsm_index: str = "uchar",
+        lrc_valid: bool = False,
     ) -> None:
         if isinstance(measures, str) or not isinstance(measures, Sequence) or not measures:
             raise ValueError(
@@ -91,12 +127,25 @@ class WILD:
         self.tolerance = float(tolerance)
         self.med_window, self.da_window = med_window, da_window
         self.ds_window, self.apkr_window = ds_window, apkr_window
+        choices = {"apkr_mode": (apkr_mode, ("authors", "own")),
+                   "ties": (ties, confidence.TIES),
+                   "med_border": (med_border, ("replicate", "valid")),
+                   "dsm_index": (dsm_index, ("uchar", "exact"))}
+        for name, (value, allowed) in choices.items():
+            if value not in allowed:
+                raise ValueError(f"{name} must be one of {', '.join(allowed)}, got {value!r}")
+        if not isinstance(lrc_valid, bool):
+            raise ValueError(f"lrc_valid must be true or false, got {lrc_valid!r}")
+        self.apkr_mode, self.ties, self.med_border = apkr_mode, ties, med_border
+        self.dsm_index, self.lrc_valid = dsm_index, lrc_valid
 
     def __repr__(self) -> str:
         return (
             f"WILD(measures={list(self.measures)}, top={self.top}, tolerance={self.tolerance}, "
             f"med_window={self.med_window}, da_window={self.da_window}, "
-            f"ds_window={self.ds_window}, apkr_window={self.apkr_window})"
+            f"ds_window={self.ds_window}, apkr_window={self.apkr_window}, "
+            f"apkr_mode={self.apkr_mode!r}, ties={self.ties!r}, med_border={self.med_border!r}, "
+            f"dsm_index={self.dsm_index!r}, lrc_valid={self.lrc_valid})"
         )
 
     def confidences(
@@ -122,21 +171,23 @@ class WILD:
             elif name == "ds":
                 maps[name] = confidence.disparity_scattering(disp, self.ds_window)
             elif name == "med":
-                maps[name] = confidence.median_consistency(disp, self.med_window, self.tolerance)
+                maps[name] = confidence.median_consistency(disp, self.med_window, self.tolerance,
+                                                           self.med_border)
             elif name == "apkr":
-                maps[name] = confidence.apkr(cost, disp, self.apkr_window)
+                maps[name] = confidence.apkr(cost, disp, self.apkr_window, self.apkr_mode)
             elif name == "uc":
-                maps[name] = confidence.uniqueness(cost, disp)
+                maps[name] = confidence.uniqueness(cost, disp, self.ties)
             elif name == "lrc":
                 if matching.disparity_right is None:
                     raise ValueError(
                         f"WILD measure 'lrc' needs the right-view disparity; {who} gives none "
                         "(Matching.disparity_right is None): drop 'lrc' from measures"
                     )
-                maps[name] = confidence.lrc(disp, matching.disparity_right, self.tolerance)
+                maps[name] = confidence.lrc(disp, matching.disparity_right, self.tolerance,
+                                            self.lrc_valid)
             elif name == "dsm":
                 ds_left, ds_right = self._self_matching(cost, left, right, matcher, who)
-                maps[name] = confidence.dsm(cost, disp, ds_left, ds_right)
+                maps[name] = confidence.dsm(cost, disp, ds_left, ds_right, self.dsm_index)
         return maps
 
     def _self_matching(
@@ -160,5 +211,5 @@ class WILD:
         """Returns the bool mask B x 1 x H x W of the pixels every measure marks, d1 != 0."""
         keep = matching.disparity != 0
         for name, values in self.confidences(matching, left, right, matcher).items():
-            keep &= values > 0.5 if name in BINARY else top_share(values, self.top)
+            keep &= values > 0.5 if name in BINARY else top_share(values, self.top, self.ties)
         return keep
