@@ -18,6 +18,7 @@ from revlight.matching.census import (
     census_cost_volume,
     census_transform,
     hamming,
+    opencv_grey,
     to_grey,
 )
 from revlight.matching.sgm import (
@@ -93,6 +94,40 @@ def census_reference(grey: np.ndarray, window: int) -> np.ndarray:
 
 def popcount(v: int) -> int:
     return bin(v & 0xFFFFFFFF).count("1")
+
+
+def program_census_reference(grey: np.ndarray) -> np.ndarray:
+    """The BMVC 2017 program's 5 x 5 census by loops: centre >= neighbour sets the bit, codes
+    within 2 px of the border stay 0."""
+    height, width = grey.shape
+    out = np.zeros((height, width), dtype=np.int64)
+    for y in range(2, height - 2):
+        for x in range(2, width - 2):
+            code = 0
+            for yy in range(y - 2, y + 3):
+                for xx in range(x - 2, x + 3):
+                    if (yy, xx) != (y, x):
+                        code = (code << 1) | int(grey[y, x] >= grey[yy, xx])
+            out[y, x] = code
+    return out
+
+
+def program_cost_reference(lc, rc, shifts, block=5):
+    """The program's box costs by loops: right column x - d outside the image -> column 0,
+    boxes summed over their in-image cells, divided by 600 in float32."""
+    height, width = lc.shape
+    r = block // 2
+    out = np.zeros((len(shifts), height, width), dtype=np.float32)
+    for i, d in enumerate(shifts):
+        for y in range(height):
+            for x in range(width):
+                total = 0
+                for yy in range(max(0, y - r), min(height, y + r + 1)):
+                    for xx in range(max(0, x - r), min(width, x + r + 1)):
+                        xr = xx - d if 0 <= xx - d < width else 0
+                        total += popcount(int(lc[yy, xx]) ^ int(rc[yy, xr]))
+                out[i, y, x] = np.float32(total) * np.float32(1 / 600)
+    return out
 
 
 def box_cost_reference(lc, rc, max_disp, block):
@@ -222,7 +257,7 @@ def test_census_cost_volume_matches_loops(block, shape):
 
 def test_cost_volume_impossible_candidates_are_inf_and_d0_is_finite():
     left, right = shifted_pair(3, batch=2, height=7, width=10)
-    matcher = BlockMatcher(max_disp=13)  # more candidates than columns
+    matcher = BlockMatcher(max_disp=13, edges="valid")  # more candidates than columns
     cost = matcher.cost_volume(left, right)
     x = torch.arange(10).view(1, 1, 1, 10)
     d = torch.arange(14).view(1, 14, 1, 1)
@@ -236,13 +271,72 @@ def test_cost_volume_impossible_candidates_are_inf_and_d0_is_finite():
 
 
 def test_bm_cost_volume_is_the_box_sum_of_census_costs():
+    # edges=valid: revlight's rescaled boxes and +inf, on the program's scale (/ 600).
     left, right = shifted_pair(2, batch=1, height=9, width=14, seed=4)
-    matcher = revlight.build("matcher", "bm", max_disp=6)
+    matcher = revlight.build("matcher", "bm", max_disp=6, edges="valid")
     lc, rc = matcher.census(left)[0, 0].numpy(), matcher.census(right)[0, 0].numpy()
     torch.testing.assert_close(
         matcher.cost_volume(left, right)[0],
-        torch.from_numpy(box_cost_reference(lc, rc, 6, 5)).float(),
+        torch.from_numpy(box_cost_reference(lc, rc, 6, 5) / 600).float(),
     )
+
+
+def test_opencv_grey_is_cvtcolor_bgr2gray():
+    cv2 = pytest.importorskip("cv2")
+    rng = np.random.default_rng(3)
+    rgb = rng.integers(0, 256, (40, 50, 3), dtype=np.uint8)
+    expected = cv2.cvtColor(np.ascontiguousarray(rgb[..., ::-1]), cv2.COLOR_BGR2GRAY)
+    image = torch.from_numpy(rgb).permute(2, 0, 1)[None].float() / 255
+    assert torch.equal(opencv_grey(image)[0, 0], torch.from_numpy(expected).float())
+    assert torch.equal(opencv_grey(image[:, :1])[0, 0], torch.from_numpy(rgb[..., 0]).float())
+
+
+def test_bm_default_costs_are_the_programs():
+    # Ties in the grey levels (a 4-level image) test the >= bit; 9 x 14 with max_disp 6 has
+    # border codes, truncated boxes and x - d < 0 columns everywhere.
+    g = torch.Generator().manual_seed(6)
+    left = (torch.rand(1, 3, 9, 14, generator=g) * 4).floor() / 3
+    right = (torch.rand(1, 3, 9, 14, generator=g) * 4).floor() / 3
+    matcher = revlight.build("matcher", "bm", max_disp=6)
+    assert (matcher.edges, matcher.grey) == ("authors", "opencv")
+    codes = [matcher.census(image)[0, 0].numpy() for image in (left, right)]
+    for image, code in zip((left, right), codes):
+        grey = opencv_grey(image)[0, 0].numpy()
+        assert np.array_equal(code, program_census_reference(grey))
+    cost = matcher.cost_volume(left, right)
+    assert torch.isfinite(cost).all() and cost.max() <= 1
+    expected = program_cost_reference(*codes, range(7))
+    assert torch.equal(cost[0], torch.from_numpy(expected))
+    # The shared winner-take-all of that volume, both views.
+    matching = matcher(left, right)
+    shared = winner_take_all(cost)
+    assert torch.equal(matching.disparity, shared.disparity)
+    assert torch.equal(matching.disparity_right, shared.disparity_right)
+    # Self-matching: shifts -3..3 but 0, every one counts (column 0 outside the image).
+    low = matcher.self_cost_min(left, radius=3)
+    self_costs = program_cost_reference(codes[0], codes[0], [-3, -2, -1, 1, 2, 3])
+    assert torch.equal(low[0, 0], torch.from_numpy(self_costs.min(0)))
+
+
+def test_bm_options_change_only_what_they_say():
+    left, right = shifted_pair(3, batch=1, height=12, width=24, seed=2)
+    program = BlockMatcher(max_disp=8)
+    luma = BlockMatcher(max_disp=8, grey="luma")
+    valid = BlockMatcher(max_disp=8, edges="valid")
+    # grey: only the census input changes (same code for the same grey levels).
+    assert torch.equal(luma.census(left), census_transform(
+        to_grey(left), 5, inclusive=True, zero_border=True))
+    # edges: interior boxes away from the borders and from x - d < 0 are the same sums.
+    a, b = program.cost_volume(left, right), valid.cost_volume(left, right)
+    inner = a[..., 4:-4, 8 + 4:-4]
+    assert torch.equal(inner, b[..., 4:-4, 8 + 4:-4])
+    x = torch.arange(24).view(1, 1, 1, 24)
+    d = torch.arange(9).view(1, 9, 1, 1)
+    assert torch.isinf(b[(x < d).expand_as(b)]).all() and torch.isfinite(a).all()
+    with pytest.raises(ValueError, match="edges must be one of valid, authors"):
+        BlockMatcher(edges="zero")
+    with pytest.raises(ValueError, match="grey must be one of opencv, luma"):
+        BlockMatcher(grey="rgb")
 
 
 # -- BM -----------------------------------------------------------------------------------
@@ -301,7 +395,7 @@ def test_layered_scene_accuracy_and_occlusions_fail_left_right_check(name):
 def test_self_cost_min_matches_brute_force():
     g = torch.Generator().manual_seed(7)
     image = torch.rand(2, 3, 6, 11, generator=g)
-    matcher = BlockMatcher(max_disp=8, block=3)
+    matcher = BlockMatcher(max_disp=8, block=3, edges="valid")
     radius = 4
     got = matcher.self_cost_min(image, radius=radius)
     assert got.shape == (2, 1, 6, 11) and got.dtype == torch.float32
@@ -321,7 +415,7 @@ def test_self_cost_min_matches_brute_force():
                             if 0 <= yy < 6 and 0 <= xx < 11 and 0 <= xx - s < 11:
                                 total += popcount(c[yy][xx] ^ c[yy][xx - s])
                                 cells += 1
-                    best = min(best, total * 9 / cells)
+                    best = min(best, total * 9 / cells / (24 * 9))
                 assert got[b, 0, y, x].item() == pytest.approx(best, rel=1e-6)
     with pytest.raises(ValueError, match="radius must be a positive integer"):
         matcher.self_cost_min(image, radius=0)

@@ -52,6 +52,9 @@ class SelfMatcher:
 
 
 LEFT, RIGHT = torch.zeros(1, 3, 3, 5), torch.ones(1, 3, 3, 5)
+# WILD with revlight's own variant of every option the program's defaults replace.
+REVLIGHT = {"apkr_mode": "own", "ties": "all", "med_border": "valid", "dsm_index": "exact",
+            "lrc_valid": True}
 DS_LEFT = torch.full((1, 1, 3, 5), 2.0)
 DS_RIGHT = grid([1, 2, 3, 4, 5], [1, 2, 3, 4, 5], [1, 2, 3, 4, 5])
 
@@ -205,6 +208,108 @@ def test_measures_are_batched():
         assert torch.equal(both[:1], fn(VOLUME, D1))
 
 
+# -- the measures as the BMVC 2017 program computes them ----------------------------------------
+def test_second_minimum_index_strict_minima_first_of_equals_else_zero():
+    # Strict local minima (below both neighbours; one neighbour at the ends), not d1's own:
+    # (0,4) [9,2,6,4] -> 3; (1,3) [7,1,5,3] -> 3; (2,3) [4,2,6,2] -> 3. The plateau
+    # (1,4) [8,3,1,1] and (2,4) [5,5,1,7] have no other minimum: 0, as every single valley.
+    expected = torch.tensor([[[[0, 0, 0, 0, 3], [0, 0, 0, 3, 0], [0, 0, 0, 3, 0]]]])
+    assert torch.equal(C.second_minimum_index(VOLUME, D1), expected)
+    assert torch.equal(C.second_minimum_index(VOLUME, D1, chunk_elements=1), expected)
+    # Two other minima of equal cost 3 (d3, d5): the lowest, then the first; d0 is not one.
+    curve = torch.tensor([5.0, 2, 7, 3, 9, 3, 8]).view(1, 7, 1, 1)
+    assert C.second_minimum_index(curve, torch.ones(1, 1, 1, 1)).item() == 3
+
+
+def test_apkr_at_centre_reads_the_window_at_the_centre_candidates():
+    g = torch.Generator().manual_seed(2)
+    cost = torch.rand(2, 5, 7, 9, generator=g)
+    c1 = torch.randint(0, 5, (2, 1, 7, 9), generator=g)
+    c2 = torch.randint(0, 5, (2, 1, 7, 9), generator=g)
+    got = C.apkr_at_centre(cost, c1, c2, window=5)
+    also = C.apkr_at_centre(cost, c1, c2, window=5, chunk_elements=1)
+    for b in range(2):
+        for y in range(7):
+            for x in range(9):
+                total = 0.0
+                for yy in range(max(0, y - 2), min(7, y + 3)):
+                    for xx in range(max(0, x - 2), min(9, x + 3)):
+                        total += ((cost[b, c2[b, 0, y, x], yy, xx] + 0.01)
+                                  / (cost[b, c1[b, 0, y, x], yy, xx] + 0.01)).item()
+                assert got[b, 0, y, x].item() == pytest.approx(total, rel=1e-5)
+    assert torch.allclose(got, also)
+    # mode="authors" reads the candidates off d1 and second_minimum_index.
+    d1 = winner_take_all(VOLUME.nan_to_num(posinf=50.0)).disparity
+    finite = VOLUME.nan_to_num(posinf=50.0)
+    assert torch.equal(C.apkr(finite, d1, 3, mode="authors"), C.apkr_at_centre(
+        finite, d1.long(), C.second_minimum_index(finite, d1), 3))
+
+
+def test_median_with_replicated_border_as_medianblur():
+    cv2 = pytest.importorskip("cv2")
+    g = torch.Generator().manual_seed(1)
+    disp = torch.randint(0, 6, (1, 1, 9, 12), generator=g).float()
+    disp[0, 0, 0, 0] = 300  # saturates to 255 in the 8-bit map
+    median = torch.from_numpy(cv2.medianBlur(disp[0, 0].clamp(max=255).byte().numpy(), 5))
+    expected = ((disp[0, 0].clamp(max=255) - median.float()).abs() <= 1).float()
+    got = C.median_consistency(disp, window=5, tolerance=1.0, border="replicate")
+    assert torch.equal(got[0, 0], expected)
+    assert not torch.equal(got, C.median_consistency(disp, 5, 1.0))  # the border differs
+
+
+def test_uniqueness_first_of_ties_and_zero_competes():
+    # Row 1: x3 and x4 tie for right 2 (c1 1 and 1): the leftmost, x3, keeps it.
+    # Row 0: x0 (d1 = 0, c1 = 2) competes for right 0 with x1..x3 (1, 0, 1): x2 still wins.
+    # Row 2: x0 (d1 = 0, c1 = 1) beats x1 (c1 2) for right 0 (WILD drops d1 = 0 later).
+    expected = grid([0, 0, 1, 0, 1],
+                    [0, 1, 1, 1, 0],
+                    [1, 0, 1, 0, 1])
+    assert torch.equal(C.uniqueness(VOLUME, D1, ties="first"), expected)
+    with pytest.raises(ValueError, match="ties must be one of all, first"):
+        C.uniqueness(VOLUME, D1, ties="last")
+
+
+def test_lrc_without_the_validity_requirement():
+    left = grid([1, 1, 3, 2])
+    right = grid([0, 1, 0, 0])
+    # x0: target -1 outside -> 0. x1: right(0) = 0, |1 - 0| <= 1 -> 1 (valid-only: 0).
+    # x2: right(-1) outside. x3: right(1) = 1 -> 1.
+    assert C.lrc(left, right, 1.0, require_valid=False).tolist() == [[[[0, 1, 0, 1]]]]
+    assert C.lrc(left, right, 1.0).tolist() == [[[[0, 0, 0, 1]]]]
+
+
+def test_dsm_reads_the_right_view_at_an_8_bit_column():
+    width = 300
+    disp = torch.full((1, 1, 2, width), 10.0)
+    ds = torch.arange(2 * width, dtype=torch.float32).view(1, 1, 2, width)  # its flat index
+    cost = torch.zeros(1, 11, 2, width)
+    value = C.dsm(cost, disp, torch.ones_like(ds), ds, index="uchar")
+    # Read at (x - 10) mod 256 in the same row: column 266 -> 0 (x = 266, row 0 -> value 0).
+    x = torch.arange(width)
+    expected = ((x - 10) % 256).float()
+    read = (value[0, 0] * 0.001 - 0.001) / 1.0  # numerator DS_L * DS_R + eps over eps
+    assert torch.allclose(read[0], expected, atol=1e-3)
+    assert torch.allclose(read[1], expected + width, atol=1e-3)
+    exact = C.dsm(cost, disp, torch.ones_like(ds), ds)
+    assert torch.allclose((exact[0, 0, 0] - 1) * 0.001, (x - 10).clamp(min=0).float(), atol=1e-3)
+    # Past the row's end, a narrow image reads on into the next row, then clamps.
+    narrow = C.dsm(torch.zeros(1, 6, 2, 4), torch.full((1, 1, 2, 4), 5.0),
+                   torch.ones(1, 1, 2, 4), torch.arange(8.0).view(1, 1, 2, 4), index="uchar")
+    # x = 0..3, x - 5 mod 256 = 251..254: flat 251.. past 7 -> clamped to 7.
+    assert torch.allclose((narrow - 0.001) / 1000 * 1, torch.full((1, 1, 2, 4), 7.0), atol=1e-2)
+
+
+def test_top_share_first_takes_floor_share_plus_one_in_raster_order():
+    tied = grid([5, 5, 5, 5, 0])  # k = floor(5 * 0.4) + 1 = 3 of the four tied 5s
+    assert top_share(tied, 0.4, ties="first").tolist() == [[[[True, True, True, False, False]]]]
+    mixed = grid([3, 1, 3, 3, 2])  # k = 3: the three 3s
+    assert top_share(mixed, 0.4, ties="first").tolist() == [[[[True, False, True, True, False]]]]
+    cut = grid([1, 3, 2, 3, 3, 0])  # k = floor(2.4) + 1 = 3: 3, 3, 3
+    assert top_share(cut, 0.4, ties="first")[0, 0, 0].tolist() == [False, True, False, True,
+                                                                   True, False]
+    assert top_share(grid([2, 2, 2, 2, 2, 2, 2, 2, 2, 2]), 0.25, ties="first").sum() == 3
+
+
 # -- the WILD selection -------------------------------------------------------------------------
 def test_top_share_marks_the_top_per_image_with_ties():
     values = torch.stack([torch.arange(10.0), -torch.arange(10.0)]).view(2, 1, 2, 5)
@@ -220,7 +325,7 @@ def test_wild_selection_intersects_top_share_and_flags():
     # APKR with window 1 is the peak ratio; its top 40% of the 15 pixels (k = 6):
     # 401 (0,2), 7.93 (1,4), 4.96 x 3 (0,1) (1,2) (2,4), 2.990 (1,1); next 2.980 (0,3), (1,3).
     # UC (test above) removes (0,1); d1 != 0 everywhere there.
-    wild = WILD(measures=("apkr", "uc"), apkr_window=1)
+    wild = WILD(measures=("apkr", "uc"), apkr_window=1, **REVLIGHT)
     mask = wild(Matching(D1, None, VOLUME), LEFT, RIGHT, None)
     expected = torch.zeros(1, 1, 3, 5, dtype=torch.bool)
     for y, x in [(0, 2), (1, 4), (1, 2), (2, 4), (1, 1)]:
@@ -236,7 +341,7 @@ def test_wild_drops_zero_disparity():
 def test_wild_all_seven_measures_on_the_hand_volume():
     matching = winner_take_all(VOLUME)
     matcher = SelfMatcher(DS_LEFT, DS_RIGHT)
-    wild = WILD(top=0.4, med_window=3, da_window=3, ds_window=3, apkr_window=1)
+    wild = WILD(top=0.4, med_window=3, da_window=3, ds_window=3, apkr_window=1, **REVLIGHT)
     maps = wild.confidences(matching, LEFT, RIGHT, matcher)
     assert list(maps) == ["da", "ds", "lrc", "apkr", "dsm", "uc", "med"]
     assert matcher.radii == [1, 1]  # max_disp // 2 with max_disp = 3, for each image

@@ -336,7 +336,7 @@ class CensusCosts:
 
     def _rescale(self, d: int, out: Tensor) -> None:
         """Box sums of the valid cells (x >= d, inside the image) rescaled to the full box."""
-        r = self.r
+        block, r = self.block, self.r
         height, width = self.shape[-2:]
         # Boxes cut by a border: count = rows inside x columns inside, both separable.
         if height > 2 * r:
