@@ -316,6 +316,14 @@ def test_bm_default_costs_are_the_programs():
     low = matcher.self_cost_min(left, radius=3)
     self_costs = program_cost_reference(codes[0], codes[0], [-3, -2, -1, 1, 2, 3])
     assert torch.equal(low[0, 0], torch.from_numpy(self_costs.min(0)))
+    # A radius beyond the image's width (every column near a border), and block 3.
+    narrow = BlockMatcher(max_disp=6, block=3)
+    image = left[..., :7]
+    code = narrow.census(image)[0, 0].numpy()
+    shifts = [s for s in range(-9, 10) if s != 0]
+    expected = program_cost_reference(code, code, shifts, block=3) * np.float32(600 / 216)
+    got = narrow.self_cost_min(image, radius=9)[0, 0]
+    torch.testing.assert_close(got, torch.from_numpy(expected.min(0)), rtol=1e-6, atol=0)
 
 
 def test_bm_options_change_only_what_they_say():

@@ -4,6 +4,7 @@ selection, and hole filling."""
 from __future__ import annotations
 
 import math
+import warnings
 
 import pytest
 import torch
@@ -462,3 +463,19 @@ def test_filters_on_cuda_match_cpu():
     filled = fill_holes(cuda.disparity, mask, cuda.disparity_right)
     assert torch.equal(filled.cpu(), fill_holes(matching.disparity, mask.cpu(),
                                                 matching.disparity_right))
+
+
+def test_apkr_compiled_kernel_gives_the_eager_sums():
+    g = torch.Generator().manual_seed(4)
+    cost = torch.rand(2, 6, 11, 13, generator=g)
+    c1 = torch.randint(0, 6, (2, 1, 11, 13), generator=g)
+    c2 = torch.randint(0, 6, (2, 1, 11, 13), generator=g)
+    eager = C.apkr_at_centre(cost, c1, c2, window=5, compile=False)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", RuntimeWarning)
+        compiled = C.apkr_at_centre(cost, c1, c2, window=5, compile=True)
+    if C._compile_failed:
+        pytest.skip(f"torch.compile does not work here: {[str(w.message) for w in caught]}")
+    torch.testing.assert_close(compiled, eager, rtol=1e-5, atol=1e-5)
+    with pytest.raises(ValueError, match="compile must be"):
+        C.apkr_at_centre(cost, c1, c2, window=5, compile="yes")

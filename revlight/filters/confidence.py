@@ -22,6 +22,7 @@ Conventions shared by the measures:
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Iterator
 
 import torch
@@ -439,20 +440,32 @@ def second_minimum_index(
     if ncand < 2:
         return out
     rows = max(1, min(height, chunk_elements // max(1, batch * ncand * width)))
+    shape = (batch, ncand, rows, width)
+    # Scratch reused by every chunk: the two comparisons, and penalised costs.
+    below_left = torch.empty(shape, dtype=torch.bool, device=cost.device)
+    below_right = torch.empty(shape, dtype=torch.bool, device=cost.device)
+    penalised = torch.empty(shape, dtype=torch.float32, device=cost.device)
     for y0 in range(0, height, rows):
         y1 = min(height, y0 + rows)
         curve = cost[:, :, y0:y1].to(torch.float32)
-        flag = torch.ones(curve.shape, dtype=torch.bool, device=cost.device)
-        flag[:, 1:] &= curve[:, 1:] < curve[:, :-1]
-        flag[:, :-1] &= curve[:, :-1] < curve[:, 1:]
+        flag, other, value = (t[:, :, :y1 - y0] for t in (below_left, below_right, penalised))
+        torch.lt(curve[:, 1:], curve[:, :-1], out=flag[:, 1:])
+        flag[:, 0] = True
+        torch.lt(curve[:, :-1], curve[:, 1:], out=other[:, :-1])
+        flag[:, :-1] &= other[:, :-1]
         flag.scatter_(1, own[:, :, y0:y1], False)
-        value = torch.where(flag, curve, torch.inf)
+        # Costs that are not minima get +3e38, as in second_minimum.
+        torch.logical_not(flag, out=value)
+        torch.add(curve, value, alpha=_NOT_A_MINIMUM, out=value)
         best, index = value.min(dim=1, keepdim=True)  # the first of equal minima
-        out[:, :, y0:y1] = torch.where(torch.isfinite(best), index, 0)
+        out[:, :, y0:y1] = torch.where(best < _NOT_A_MINIMUM, index, 0)
     return out
 
 
-def apkr(cost: Tensor, disp_l: Tensor, window: int = 25, mode: str = "own") -> Tensor:
+def apkr(
+    cost: Tensor, disp_l: Tensor, window: int = 25, mode: str = "own",
+    compile: bool | str = "auto",
+) -> Tensor:
     """APKR: peak ratios (c2m + 0.01) / (c1 + 0.01) summed over the window around each pixel.
 
     Args:
@@ -466,6 +479,8 @@ def apkr(cost: Tensor, disp_l: Tensor, window: int = 25, mode: str = "own") -> T
             BMVC 2017 program: the costs of every in-image window pixel read at the centre
             pixel's candidates, c1's round(d1) and :func:`second_minimum_index`, their
             ratios summed (see :func:`apkr_at_centre`).
+        compile: ``"authors"`` mode: whether to compile its window loop (see
+            :func:`apkr_at_centre`).
 
     Returns:
         B x 1 x H x W float32.
@@ -473,7 +488,7 @@ def apkr(cost: Tensor, disp_l: Tensor, window: int = 25, mode: str = "own") -> T
     _check_window(window)
     if mode == "authors":
         return apkr_at_centre(cost, _candidate(disp_l, cost.shape[1]),
-                              second_minimum_index(cost, disp_l), window)
+                              second_minimum_index(cost, disp_l), window, compile=compile)
     if mode != "own":
         raise ValueError(f"mode must be 'own' or 'authors', got {mode!r}")
     return window_sum(peak_ratio(cost, disp_l), window)
@@ -482,67 +497,137 @@ def apkr(cost: Tensor, disp_l: Tensor, window: int = 25, mode: str = "own") -> T
 #: Elements of one chunk of gathered costs in :func:`apkr_at_centre` (16 MiB of float32).
 APKR_CHUNK = 1 << 22
 
+#: Elements of one padded slab of the volume the compiled APKR kernel reads (128 MiB).
+APKR_SLAB = 1 << 25
+
+#: ``compile="auto"`` compiles APKR's window loop for images of at least this many pixels
+#: (KITTI's 1242 x 375 has 465,750), where the one-off compilation pays for itself.
+APKR_COMPILE_PIXELS = 1 << 17
+
+_compiled_kernel = None
+_compile_failed = False
+
 
 def apkr_at_centre(
     cost: Tensor, c1_index: Tensor, c2m_index: Tensor, window: int = 25,
-    chunk_elements: int = APKR_CHUNK,
+    chunk_elements: int = APKR_CHUNK, compile: bool | str = "auto",
 ) -> Tensor:
     """The program's APKR: sum over the window's in-image pixels q of
     ``(cost[c2m_index(p), q] + 0.01) / (cost[c1_index(p), q] + 0.01)``, for each pixel p.
 
     The sum is then divided by ``window**2`` and multiplied back in float32, as the program
-    writes it. For each row offset of the window, each pixel's run of ``window`` costs along
-    the row is copied out of an overlapping strided view of a padded slab of the volume
-    (one ``index_select`` per offset and candidate map), so the volume is never gathered
-    element by element; rows are processed in chunks of about ``chunk_elements`` gathered
-    costs. Out-of-image cells are read as cost 0 at both candidates, a ratio of exactly 1,
-    and subtracted at the end.
+    writes it. Out-of-image cells are read as cost 0 at both candidates, a ratio of exactly
+    1, and subtracted at the end.
+
+    Two ways to compute the same sums (equal up to float rounding, which only the order of
+    additions changes): eager, for each row offset of the window, each pixel's run of
+    ``window`` costs along the row is copied out of an overlapping strided view of a padded
+    slab of the volume (one ``index_select`` per offset and candidate map), rows in chunks
+    of about ``chunk_elements`` gathered costs; compiled (``torch.compile``), one fused loop
+    over the window per pixel, about three times faster at KITTI's size, after a one-off
+    compilation of seconds (cached on disk by torch). If compiling fails, a warning says so
+    and the eager way is used.
 
     Args:
         cost: B x (D+1) x H x W.
         c1_index, c2m_index: B x 1 x H x W long candidates in 0..D.
         window: odd side of the window (the program's 25).
-        chunk_elements: bound on the elements gathered at once.
+        chunk_elements: bound on the elements gathered at once (eager).
+        compile: True, False, or ``"auto"``: compiled for images of at least
+            :data:`APKR_COMPILE_PIXELS` pixels.
 
     Returns:
         B x 1 x H x W float32.
     """
     _check_window(window)
+    if compile not in (True, False, "auto"):
+        raise ValueError(f"compile must be true, false or 'auto', got {compile!r}")
+    batch, ncand, height, width = cost.shape
+    if compile == "auto":
+        compile = height * width >= APKR_COMPILE_PIXELS
+    out = None
+    if compile and not _compile_failed:
+        out = _apkr_compiled(cost, c1_index, c2m_index, window)
+    if out is None:
+        out = _apkr_eager(cost, c1_index, c2m_index, window, chunk_elements)
+    inside = window_count(height, width, window, cost.device)
+    out -= window * window - inside  # the out-of-image ratios of exactly 1
+    area = float(window * window)
+    return out / area * area
+
+
+def _slab(cost: Tensor, b: int, y0: int, y1: int, r: int) -> Tensor:
+    """Rows y0 - r .. y1 + r of image b's volume, zero outside the image: (D+1) x h x w."""
+    height = cost.shape[2]
+    s0, s1 = max(0, y0 - r), min(height, y1 + r)
+    return F.pad(cost[b, :, s0:s1].to(torch.float32), (r, r, r - (y0 - s0), r - (s1 - y1)))
+
+
+def _apkr_eager(cost, c1_index, c2m_index, window, chunk_elements):
     batch, ncand, height, width = cost.shape
     r = window // 2
     slab_w = width + 2 * r
     out = torch.empty(c1_index.shape, dtype=torch.float32, device=cost.device)
     rows = max(1, min(height, chunk_elements // max(1, width * window)))
-    x = torch.arange(width, device=cost.device)
+    x = torch.arange(width, device=cost.device).view(1, width)  # each run's first column
     eps = torch.tensor(PKR_EPS, dtype=torch.float32)
     for b in range(batch):
         for y0 in range(0, height, rows):
             y1 = min(height, y0 + rows)
-            s0, s1 = max(0, y0 - r), min(height, y1 + r)
-            # The slab of rows y0 - r .. y1 + r, zero outside the image, flat, with room for
-            # the last run.
-            slab = F.pad(cost[b, :, s0:s1].to(torch.float32),
-                         (r, r, r - (y0 - s0), r - (s1 - y1)))
+            slab = _slab(cost, b, y0, y1, r)
             slab_h = slab.shape[1]
-            flat = F.pad(slab.reshape(-1), (0, window))
+            flat = F.pad(slab.reshape(-1), (0, window))  # room for the last run
             runs = flat.as_strided((ncand * slab_h * slab_w, window), (1, 1))
-            first = (x + 0).view(1, width)  # slab column of each pixel's first run cell
             total = torch.zeros(y1 - y0, width, dtype=torch.float32, device=cost.device)
-            c1 = c1_index[b, 0, y0:y1]
-            c2 = c2m_index[b, 0, y0:y1]
+            c1 = c1_index[b, 0, y0:y1] * (slab_h * slab_w)
+            c2 = c2m_index[b, 0, y0:y1] * (slab_h * slab_w)
             for dy in range(window):
                 line = (torch.arange(y1 - y0, device=cost.device) + dy).view(-1, 1)
-                base = line * slab_w + first
-                num = runs.index_select(0, (c2 * slab_h * slab_w + base).reshape(-1))
-                den = runs.index_select(0, (c1 * slab_h * slab_w + base).reshape(-1))
+                base = line * slab_w + x
+                num = runs.index_select(0, (c2 + base).reshape(-1))
+                den = runs.index_select(0, (c1 + base).reshape(-1))
                 num += eps
                 den += eps
                 total += (num / den).view(y1 - y0, width, window).sum(2)
             out[b, 0, y0:y1] = total
-    inside = window_count(height, width, window, cost.device)
-    out -= window * window - inside  # the out-of-image ratios of exactly 1
-    area = float(window * window)
-    return out / area * area
+    return out
+
+
+def _apkr_window_sums(slab: Tensor, c1: Tensor, c2: Tensor, window: int) -> Tensor:
+    """Sum over the window of (slab[c2, q] + eps) / (slab[c1, q] + eps): h x w, for the
+    h x w pixels whose windows the slab (D+1) x (h + 2r) x (w + 2r) holds."""
+    h, w = c1.shape
+    device = slab.device
+    steps = torch.arange(window, device=device)
+    ys = torch.arange(h, device=device).view(h, 1, 1, 1) + steps.view(1, 1, window, 1)
+    xs = torch.arange(w, device=device).view(1, w, 1, 1) + steps.view(1, 1, 1, window)
+    num = slab[c2.view(h, w, 1, 1), ys, xs]
+    den = slab[c1.view(h, w, 1, 1), ys, xs]
+    return ((num + PKR_EPS) / (den + PKR_EPS)).sum((2, 3))
+
+
+def _apkr_compiled(cost, c1_index, c2m_index, window):
+    """The window sums by the compiled kernel, or None (after a warning) if it fails."""
+    global _compiled_kernel, _compile_failed
+    batch, ncand, height, width = cost.shape
+    r = window // 2
+    rows = max(1, min(height, APKR_SLAB // max(1, ncand * (width + 2 * r)) - 2 * r))
+    out = torch.empty(c1_index.shape, dtype=torch.float32, device=cost.device)
+    try:
+        if _compiled_kernel is None:
+            _compiled_kernel = torch.compile(_apkr_window_sums, dynamic=True)
+        for b in range(batch):
+            for y0 in range(0, height, rows):
+                y1 = min(height, y0 + rows)
+                out[b, 0, y0:y1] = _compiled_kernel(
+                    _slab(cost, b, y0, y1, r), c1_index[b, 0, y0:y1], c2m_index[b, 0, y0:y1],
+                    window)
+    except Exception as error:  # a missing compiler, an unsupported device: stay eager
+        _compile_failed = True
+        warnings.warn(f"APKR runs eagerly: torch.compile failed ({type(error).__name__}: "
+                      f"{error})", RuntimeWarning, stacklevel=3)
+        return None
+    return out
 
 
 def dsm(

@@ -86,6 +86,9 @@ class WILD:
             program's 8-bit index does; ``"exact"``: at x - d1.
         lrc_valid: LRC also fails where either view's disparity is 0 (revlight's); off by
             default, as the program, where a right 0 confirms a left 1.
+        compile: whether ``apkr_mode="authors"`` compiles its window loop with
+            ``torch.compile`` (true, false, or "auto": for images of at least 2**17 pixels).
+            The same sums up to float rounding; see :func:`confidence.apkr_at_centre`.
     """
 
     def __init__(
@@ -102,6 +105,7 @@ class WILD:
         med_border: str = "replicate",
         dsm_index: str = "uchar",
         lrc_valid: bool = False,
+        compile: bool | str = "auto",
     ) -> None:
         if isinstance(measures, str) or not isinstance(measures, Sequence) or not measures:
             raise ValueError(
@@ -136,6 +140,9 @@ class WILD:
                 raise ValueError(f"{name} must be one of {', '.join(allowed)}, got {value!r}")
         if not isinstance(lrc_valid, bool):
             raise ValueError(f"lrc_valid must be true or false, got {lrc_valid!r}")
+        if compile not in (True, False, "auto"):
+            raise ValueError(f"compile must be true, false or 'auto', got {compile!r}")
+        self.compile = compile
         self.apkr_mode, self.ties, self.med_border = apkr_mode, ties, med_border
         self.dsm_index, self.lrc_valid = dsm_index, lrc_valid
 
@@ -145,7 +152,8 @@ class WILD:
             f"med_window={self.med_window}, da_window={self.da_window}, "
             f"ds_window={self.ds_window}, apkr_window={self.apkr_window}, "
             f"apkr_mode={self.apkr_mode!r}, ties={self.ties!r}, med_border={self.med_border!r}, "
-            f"dsm_index={self.dsm_index!r}, lrc_valid={self.lrc_valid})"
+            f"dsm_index={self.dsm_index!r}, lrc_valid={self.lrc_valid}, "
+            f"compile={self.compile!r})"
         )
 
     def confidences(
@@ -174,7 +182,8 @@ class WILD:
                 maps[name] = confidence.median_consistency(disp, self.med_window, self.tolerance,
                                                            self.med_border)
             elif name == "apkr":
-                maps[name] = confidence.apkr(cost, disp, self.apkr_window, self.apkr_mode)
+                maps[name] = confidence.apkr(cost, disp, self.apkr_window, self.apkr_mode,
+                                             self.compile)
             elif name == "uc":
                 maps[name] = confidence.uniqueness(cost, disp, self.ties)
             elif name == "lrc":

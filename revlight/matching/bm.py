@@ -130,13 +130,35 @@ class BlockMatcher(Matcher):
         width = codes.shape[-1]
         best = torch.full(codes.shape, torch.inf, dtype=torch.float32, device=image.device)
         if self.edges == "authors":
-            for s in range(1, radius + 1):
-                torch.minimum(best, costs.plane(s), out=best)
-                torch.minimum(best, costs.plane(-s), out=best)
-            return best
+            return self._self_cost_min_authors(costs, radius)
         for s in range(1, min(radius, width - 1) + 1):
             # Columns s..W-1 at shift +s hold the costs of columns 0..W-1-s at shift -s.
             plane = costs.plane(s)[..., s:]
             for view in (best[..., s:], best[..., :width - s]):
                 torch.minimum(view, plane, out=view)
         return best
+
+    def _self_cost_min_authors(self, costs: CensusCosts, radius: int) -> Tensor:
+        """self_cost_min with ``edges="authors"``: integer box sums, scaled once at the end
+        (the minimum of the scaled costs is the scaled minimum, bit for bit)."""
+        batch, _, height, width = costs.shape
+        r = self.block // 2
+        best = torch.full(costs.shape, torch.iinfo(torch.int32).max, dtype=torch.int32,
+                          device=costs.left.device)
+        for s in range(1, radius + 1):
+            plane = costs.sums(s)
+            torch.minimum(best, plane, out=best)
+            # Shift -s at x is shift +s at x + s where neither box reaches a column that
+            # stands in for one outside the image: r <= x < W - s - r.
+            lo, hi = r, width - s - r
+            if hi > lo:
+                view = best[..., lo:hi]
+                torch.minimum(view, plane[..., lo + s:hi + s], out=view)
+                strips = [(0, min(r, width)), (hi, width)]
+            else:
+                strips = [(0, width)]
+            for c0, c1 in strips:
+                if c1 > c0:
+                    view = best[..., c0:c1]
+                    torch.minimum(view, costs.column_sums(-s, c0, c1), out=view)
+        return torch.mul(best, self.scale)

@@ -300,17 +300,11 @@ class CensusCosts:
             raise ValueError(f"negative shifts need edges='authors', got d={d}")
         if not authors and d >= width:
             return out.fill_(torch.inf)
-        diff = self._diff
-        if abs(d) >= width:  # every right column is outside: column 0 throughout
-            right = self._right[..., :1].expand(batch, 1, height, width)
-        else:
-            right = self._right[..., width - d:2 * width - d]
-        torch.bitwise_xor(self.left, right, out=diff)
-        popcount_(diff, self._scratch)
+        if authors:
+            return torch.mul(self.sums(d), self.scale, out=out)
+        diff = self._distances(d)
         if self.block == 1:
             torch.mul(diff, self.scale, out=out)
-        elif authors:
-            torch.mul(self._box_sums(), self.scale, out=out)
         else:
             self._diff[..., :d] = 0  # impossible cells take no part in any box
             out.copy_(self._box_sums())
@@ -320,6 +314,51 @@ class CensusCosts:
         if not authors:
             out[..., :d] = torch.inf
         return out
+
+    def _distances(self, d: int) -> Tensor:
+        """Per-pixel Hamming distances of candidate d into the zero-bordered buffer."""
+        batch, _, height, width = self.shape
+        if abs(d) >= width:  # every right column is outside: column 0 throughout
+            right = self._right[..., :1].expand(batch, 1, height, width)
+        else:
+            right = self._right[..., width - d:2 * width - d]
+        torch.bitwise_xor(self.left, right, out=self._diff)
+        return popcount_(self._diff, self._scratch)
+
+    def sums(self, d: int) -> Tensor:
+        """``edges="authors"``: the unscaled box sums of candidate (or shift) d, int32
+        B x 1 x H x W, in a buffer the next call overwrites."""
+        if self.edges != "authors":
+            raise ValueError("sums() is the 'authors' edges' integer costs; use plane()")
+        diff = self._distances(d)
+        return diff if self.block == 1 else self._box_sums()
+
+    def column_sums(self, d: int, c0: int, c1: int) -> Tensor:
+        """``edges="authors"``: :meth:`sums` of shift d for the columns c0..c1-1 only.
+
+        Returns:
+            int32 B x 1 x H x (c1 - c0), a new tensor.
+        """
+        if self.edges != "authors":
+            raise ValueError("column_sums() needs edges='authors'")
+        r = self.r
+        width = self.shape[-1]
+        a, b = max(0, c0 - r), min(width, c1 + r)
+        source = torch.arange(a, b, device=self.left.device) - d
+        source = torch.where((source < 0) | (source >= width), 0, source)
+        right = self._right[..., width:2 * width].index_select(3, source)
+        diff = popcount_(torch.bitwise_xor(self.left[..., a:b], right))
+        # Zero outside the image; cells inside the image but beyond c0 - r .. c1 + r never
+        # reach the columns asked for.
+        padded = F.pad(diff, (r - (c0 - a), r - (b - c1), r, r))
+        count, height = c1 - c0, self.shape[2]
+        rows = padded[..., 0:count].clone()
+        for k in range(1, self.block):
+            rows += padded[..., k:k + count]
+        box = rows[..., 0:height, :].clone()
+        for k in range(1, self.block):
+            box += rows[..., k:k + height, :]
+        return box
 
     def _box_sums(self) -> Tensor:
         """The box sums of the distances (zero outside the image), int32 B x 1 x H x W."""
