@@ -1,7 +1,9 @@
 """Time and score the traditional proxy generators side by side.
 
-Methods: bm, bm+wild (BM/W), sgm, sgm+lrc (SGM/L) and OpenCV's StereoSGBM (raw and with the
-same left-right check), on two inputs:
+Methods: bm, bm+wild (BM/W as the BMVC 2017 program computes it, the defaults), bm+wild-own
+(BM/W with revlight's own variant of every option: ``edges=valid grey=luma`` and WILD's
+``apkr_mode=own ties=all med_border=valid dsm_index=exact lrc_valid=true``), sgm, sgm+lrc
+(SGM/L) and OpenCV's StereoSGBM (raw and with the same left-right check), on two inputs:
 
 - ``kitti``: KITTI-size frames (1242 x 375, max disparity 192), rendered by the synthetic
   scene generator at that size, so they come with exact ground truth;
@@ -26,9 +28,13 @@ import sys
 import time
 from pathlib import Path
 
+#: WILD with revlight's own variant of each option that the program's defaults replace.
+WILD_OWN = {"name": "wild", "apkr_mode": "own", "ties": "all", "med_border": "valid",
+            "dsm_index": "exact", "lrc_valid": True}
 METHODS: dict[str, tuple[dict, dict | None]] = {
     "bm": ({"name": "bm"}, None),
     "bm+wild": ({"name": "bm"}, {"name": "wild"}),
+    "bm+wild-own": ({"name": "bm", "edges": "valid", "grey": "luma"}, WILD_OWN),
     "sgm": ({"name": "sgm"}, None),
     "sgm+lrc": ({"name": "sgm"}, {"name": "lrc"}),
     "opencv_sgbm": ({"name": "opencv_sgbm"}, None),

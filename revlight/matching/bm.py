@@ -161,4 +161,4 @@ class BlockMatcher(Matcher):
                 if c1 > c0:
                     view = best[..., c0:c1]
                     torch.minimum(view, costs.column_sums(-s, c0, c1), out=view)
-        return torch.mul(best, self.scale)
+        return best.to(torch.float32).mul_(self.scale)

@@ -300,11 +300,18 @@ class CensusCosts:
             raise ValueError(f"negative shifts need edges='authors', got d={d}")
         if not authors and d >= width:
             return out.fill_(torch.inf)
+        # copy_ then mul_: a multiply straight from int32 into float32 is several times
+        # slower; the result is the same float32 product.
         if authors:
-            return torch.mul(self.sums(d), self.scale, out=out)
+            out.copy_(self.sums(d))
+            if self.scale != 1.0:
+                out.mul_(self.scale)
+            return out
         diff = self._distances(d)
         if self.block == 1:
-            torch.mul(diff, self.scale, out=out)
+            out.copy_(diff)
+            if self.scale != 1.0:
+                out.mul_(self.scale)
         else:
             self._diff[..., :d] = 0  # impossible cells take no part in any box
             out.copy_(self._box_sums())
