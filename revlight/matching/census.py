@@ -4,8 +4,10 @@ The census code of a pixel has one bit per neighbour of its ``window x window`` 
 (24 bits for 5 x 5). Neighbours are taken in raster order (top-left first, row by row,
 skipping the centre); neighbour ``k`` of ``n = window**2 - 1`` sets bit ``n - 1 - k``, so
 the code written in binary lists the neighbours in raster order, most significant first.
-A bit is set when the neighbour is strictly darker than the centre. Image borders are
-replicated. Codes are non-negative ``int32`` (at most 31 bits, so windows 3 and 5).
+A bit is set when the neighbour is strictly darker than the centre (``inclusive=True``: not
+brighter, ties setting it, as the BMVC 2017 program that BM reproduces). Image borders are
+replicated (``zero_border=True``: the border pixels get code 0, as in that program). Codes are
+non-negative ``int32`` (at most 31 bits, so windows 3 and 5).
 
 Cost volumes are float32 (costs are small integers, exact in float32, and +inf marks the
 impossible candidates). They are built one candidate disparity at a time: each step is
