@@ -367,29 +367,8 @@ def second_minimum(cost: Tensor, disp: Tensor, chunk_elements: int = SCAN_CHUNK)
     Returns:
         B x 1 x H x W float32.
     """
-    _check_cost(cost, disp)
-    batch, ncand, height, width = cost.shape
-    own = _candidate(disp, ncand)
     out = torch.empty(disp.shape, dtype=torch.float32, device=cost.device)
-    rows = max(1, min(height, chunk_elements // max(1, batch * ncand * width)))
-    shape = (batch, ncand, rows, width)
-    # Scratch reused by every chunk: flags, the second flag, and penalised costs.
-    minimum = torch.empty(shape, dtype=torch.bool, device=cost.device)
-    loose = torch.empty(shape, dtype=torch.bool, device=cost.device)
-    penalised = torch.empty(shape, dtype=torch.float32, device=cost.device)
-    for y0 in range(0, height, rows):
-        y1 = min(height, y0 + rows)
-        curve = cost[:, :, y0:y1].to(torch.float32)
-        flag, other, value = (t[:, :, :y1 - y0] for t in (minimum, loose, penalised))
-        torch.lt(curve[:, 1:], curve[:, :-1], out=flag[:, 1:])
-        torch.lt(curve[:, 0], torch.inf, out=flag[:, 0])
-        torch.le(curve[:, :-1], curve[:, 1:], out=other[:, :-1])
-        flag[:, :-1] &= other[:, :-1]
-        flag.scatter_(1, own[:, :, y0:y1], False)
-        # Costs that are not minima get +3e38 (inf stays inf): one vectorised pass, where
-        # torch.where / masked_fill are several times slower on CPU.
-        torch.logical_not(flag, out=value)
-        torch.add(curve, value, alpha=_NOT_A_MINIMUM, out=value)
+    for y0, y1, curve, value in _other_minima(cost, disp, False, chunk_elements):
         c2m = value.amin(1, keepdim=True)
         none = c2m[:, 0] >= _NOT_A_MINIMUM  # B x h x W: no second local minimum
         if bool(none.any()):
@@ -397,6 +376,44 @@ def second_minimum(cost: Tensor, disp: Tensor, chunk_elements: int = SCAN_CHUNK)
             c2m[:, 0][none] = torch.where(torch.isfinite(curves), curves, -torch.inf).amax(1)
         out[:, :, y0:y1] = c2m
     return out
+
+
+def _other_minima(cost: Tensor, disp: Tensor, strict: bool, chunk_elements: int):
+    """Row chunks of the cost curves with every candidate that is not a local minimum, or is
+    the pixel's own round(d1), raised by 3e38 (+inf stays +inf).
+
+    Local minimum: ``c(d) < c(d-1)`` and ``c(d) <= c(d+1)`` with c(-1) = c(D+1) = +inf
+    (``strict=False``, :func:`second_minimum`), or below both neighbours, the one neighbour
+    only at d = 0 and d = D (``strict=True``, the program's). Yields
+    ``(y0, y1, curve, penalised)``, B x (D+1) x (y1 - y0) x W each, in buffers reused by the
+    next chunk; the chunks hold about ``chunk_elements`` candidates.
+    """
+    _check_cost(cost, disp)
+    batch, ncand, height, width = cost.shape
+    own = _candidate(disp, ncand)
+    rows = max(1, min(height, chunk_elements // max(1, batch * ncand * width)))
+    shape = (batch, ncand, rows, width)
+    minimum = torch.empty(shape, dtype=torch.bool, device=cost.device)
+    second = torch.empty(shape, dtype=torch.bool, device=cost.device)
+    penalised = torch.empty(shape, dtype=torch.float32, device=cost.device)
+    for y0 in range(0, height, rows):
+        y1 = min(height, y0 + rows)
+        curve = cost[:, :, y0:y1].to(torch.float32)
+        flag, other, value = (t[:, :, :y1 - y0] for t in (minimum, second, penalised))
+        torch.lt(curve[:, 1:], curve[:, :-1], out=flag[:, 1:])
+        if strict:
+            flag[:, 0] = True
+            torch.lt(curve[:, :-1], curve[:, 1:], out=other[:, :-1])
+        else:
+            torch.lt(curve[:, 0], torch.inf, out=flag[:, 0])
+            torch.le(curve[:, :-1], curve[:, 1:], out=other[:, :-1])
+        flag[:, :-1] &= other[:, :-1]
+        flag.scatter_(1, own[:, :, y0:y1], False)
+        # Costs that are not minima get +3e38 (inf stays inf): one vectorised pass, where
+        # torch.where / masked_fill are several times slower on CPU.
+        torch.logical_not(flag, out=value)
+        torch.add(curve, value, alpha=_NOT_A_MINIMUM, out=value)
+        yield y0, y1, curve, value
 
 
 def peak_ratio(cost: Tensor, disp: Tensor) -> Tensor:
@@ -433,30 +450,8 @@ def second_minimum_index(
     Returns:
         B x 1 x H x W long.
     """
-    _check_cost(cost, disp)
-    batch, ncand, height, width = cost.shape
-    own = _candidate(disp, ncand)
     out = torch.zeros(disp.shape, dtype=torch.long, device=cost.device)
-    if ncand < 2:
-        return out
-    rows = max(1, min(height, chunk_elements // max(1, batch * ncand * width)))
-    shape = (batch, ncand, rows, width)
-    # Scratch reused by every chunk: the two comparisons, and penalised costs.
-    below_left = torch.empty(shape, dtype=torch.bool, device=cost.device)
-    below_right = torch.empty(shape, dtype=torch.bool, device=cost.device)
-    penalised = torch.empty(shape, dtype=torch.float32, device=cost.device)
-    for y0 in range(0, height, rows):
-        y1 = min(height, y0 + rows)
-        curve = cost[:, :, y0:y1].to(torch.float32)
-        flag, other, value = (t[:, :, :y1 - y0] for t in (below_left, below_right, penalised))
-        torch.lt(curve[:, 1:], curve[:, :-1], out=flag[:, 1:])
-        flag[:, 0] = True
-        torch.lt(curve[:, :-1], curve[:, 1:], out=other[:, :-1])
-        flag[:, :-1] &= other[:, :-1]
-        flag.scatter_(1, own[:, :, y0:y1], False)
-        # Costs that are not minima get +3e38, as in second_minimum.
-        torch.logical_not(flag, out=value)
-        torch.add(curve, value, alpha=_NOT_A_MINIMUM, out=value)
+    for y0, y1, _, value in _other_minima(cost, disp, True, chunk_elements):
         best, index = value.min(dim=1, keepdim=True)  # the first of equal minima
         out[:, :, y0:y1] = torch.where(best < _NOT_A_MINIMUM, index, 0)
     return out
