@@ -9,6 +9,9 @@ pixels with the program's positives: with the defaults, with each of revlight's 
 alone (one option changed), and with all of them at once.
 
     python benchmarks/wild_reference.py
+    # an older revision's defaults, e.g. the BM/W before it followed the program:
+    git worktree add /tmp/before 89291da
+    PYTHONPATH=/tmp/before python benchmarks/wild_reference.py --defaults-only
 """
 
 from __future__ import annotations
@@ -20,7 +23,7 @@ DATA = Path(__file__).resolve().parents[1] / "tests" / "data" / "wild"
 
 #: One row per setting: (label, matcher options, filter options).
 SETTINGS: list[tuple[str, dict, dict]] = [
-    ("defaults (the program)", {}, {}),
+    ("defaults", {}, {}),
     ("matcher.edges=valid", {"edges": "valid"}, {}),
     ("matcher.grey=luma", {"grey": "luma"}, {}),
     ("filter.apkr_mode=own", {}, {"apkr_mode": "own"}),
@@ -59,12 +62,14 @@ def measure(folder: Path, matcher_options: dict, filter_options: dict) -> tuple[
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--data", type=Path, default=DATA, help="folder of reference frames")
+    parser.add_argument("--defaults-only", action="store_true",
+                        help="only the defaults' row (for revisions without the options)")
     args = parser.parse_args()
     frames = sorted(p for p in args.data.iterdir() if p.is_dir())
     names = [f.name for f in frames]
     print("| setting | " + " | ".join(f"{n}: disparity = % / IoU" for n in names) + " |")
     print("|:--|" + "--:|" * len(names))
-    for label, matcher_options, filter_options in SETTINGS:
+    for label, matcher_options, filter_options in SETTINGS[:1] if args.defaults_only else SETTINGS:
         cells = []
         for folder in frames:
             agree, iou = measure(folder, matcher_options, filter_options)
