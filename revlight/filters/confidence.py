@@ -170,13 +170,7 @@ def lrc(
     Returns:
         B x 1 x H x W float32 of 0/1.
     """
-    if require_valid:
-        return left_right_check(disp_l, disp_r, tolerance).to(torch.float32)
-    width = disp_l.shape[3]
-    target = _target(disp_l)
-    inside = (target >= 0) & (target < width)
-    right_at = disp_r.gather(3, target.clamp(0, width - 1))
-    return (inside & ((disp_l - right_at).abs() <= tolerance)).to(torch.float32)
+    return left_right_check(disp_l, disp_r, tolerance, require_valid).to(torch.float32)
 
 
 def uniqueness(cost: Tensor, disp_l: Tensor, ties: str = "all") -> Tensor:
@@ -565,7 +559,6 @@ def _apkr_eager(cost, c1_index, c2m_index, window, chunk_elements):
     out = torch.empty(c1_index.shape, dtype=torch.float32, device=cost.device)
     rows = max(1, min(height, chunk_elements // max(1, width * window)))
     x = torch.arange(width, device=cost.device).view(1, width)  # each run's first column
-    eps = torch.tensor(PKR_EPS, dtype=torch.float32)
     for b in range(batch):
         for y0 in range(0, height, rows):
             y1 = min(height, y0 + rows)
@@ -581,8 +574,8 @@ def _apkr_eager(cost, c1_index, c2m_index, window, chunk_elements):
                 base = line * slab_w + x
                 num = runs.index_select(0, (c2 + base).reshape(-1))
                 den = runs.index_select(0, (c1 + base).reshape(-1))
-                num += eps
-                den += eps
+                num += PKR_EPS
+                den += PKR_EPS
                 total += (num / den).view(y1 - y0, width, window).sum(2)
             out[b, 0, y0:y1] = total
     return out

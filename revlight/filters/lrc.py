@@ -8,18 +8,22 @@ from torch import Tensor
 from revlight.matching.base import Matcher, Matching
 
 
-def left_right_check(disp_left: Tensor, disp_right: Tensor, tolerance: float = 1.0) -> Tensor:
+def left_right_check(
+    disp_left: Tensor, disp_right: Tensor, tolerance: float = 1.0, require_valid: bool = True
+) -> Tensor:
     """Pixels whose left disparity the right view confirms.
 
     Left pixel x with disparity d_L(x) matches right pixel t = x - round(d_L(x)); it passes
-    when ``|d_L(x) - d_R(t)| <= tolerance``. It fails when t falls outside the image, or when
-    either disparity is invalid (<= 0): an invalid right value would otherwise "confirm" any
-    left disparity up to the tolerance.
+    when ``|d_L(x) - d_R(t)| <= tolerance``. It fails when t falls outside the image, or, with
+    ``require_valid``, when either disparity is invalid (<= 0): an invalid right value would
+    otherwise "confirm" any left disparity up to the tolerance (as it does in the BMVC 2017
+    program, whose WILD check has no such requirement).
 
     Args:
         disp_left: B x 1 x H x W left-view disparities (0 = invalid).
         disp_right: B x 1 x H x W right-view disparities (right x matches left x + d).
         tolerance: the largest accepted difference, in pixels.
+        require_valid: fail where either disparity is <= 0.
 
     Returns:
         bool B x 1 x H x W, True where the check passes.
@@ -34,12 +38,10 @@ def left_right_check(disp_left: Tensor, disp_right: Tensor, tolerance: float = 1
     target = x - torch.round(disp_left).long()
     inside = (target >= 0) & (target < width)
     right_at = disp_right.gather(3, target.clamp(0, width - 1))
-    return (
-        inside
-        & (disp_left > 0)
-        & (right_at > 0)
-        & ((disp_left - right_at).abs() <= tolerance)
-    )
+    passed = inside & ((disp_left - right_at).abs() <= tolerance)
+    if require_valid:
+        passed &= (disp_left > 0) & (right_at > 0)
+    return passed
 
 
 class LeftRightCheck:

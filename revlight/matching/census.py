@@ -360,27 +360,11 @@ class CensusCosts:
         # Zero outside the image; cells inside the image but beyond c0 - r .. c1 + r never
         # reach the columns asked for.
         padded = F.pad(diff, (r - (c0 - a), r - (b - c1), r, r))
-        count, height = c1 - c0, self.shape[2]
-        rows = padded[..., 0:count].clone()
-        for k in range(1, self.block):
-            rows += padded[..., k:k + count]
-        box = rows[..., 0:height, :].clone()
-        for k in range(1, self.block):
-            box += rows[..., k:k + height, :]
-        return box
+        return diff if self.block == 1 else box_sums(padded, self.block)
 
     def _box_sums(self) -> Tensor:
         """The box sums of the distances (zero outside the image), int32 B x 1 x H x W."""
-        block = self.block
-        height, width = self.shape[-2:]
-        padded, rows, box = self._padded, self._rows, self._box
-        torch.add(padded[..., 0:width], padded[..., 1:width + 1], out=rows)
-        for k in range(2, block):
-            rows += padded[..., k:k + width]
-        torch.add(rows[..., 0:height, :], rows[..., 1:height + 1, :], out=box)
-        for k in range(2, block):
-            box += rows[..., k:k + height, :]
-        return box
+        return box_sums(self._padded, self.block, self._rows, self._box)
 
     def _rescale(self, d: int, out: Tensor) -> None:
         """Box sums of the valid cells (x >= d, inside the image) rescaled to the full box."""
@@ -398,6 +382,31 @@ class CensusCosts:
             valid[..., width - d - r:] *= self._col_scale.flip(0)
         else:
             valid *= _edge_scale(width - d, r, block, out.device)
+
+
+def box_sums(
+    padded: Tensor, block: int, rows: Tensor | None = None, out: Tensor | None = None
+) -> Tensor:
+    """Sums over the ``block x block`` boxes of an image with a zero border of ``block // 2``.
+
+    Separable: sums along rows, then along columns, by adding shifted views.
+
+    Args:
+        padded: B x C x (H + block - 1) x (W + block - 1), block >= 3 (odd).
+        block: odd box side.
+        rows, out: optional buffers B x C x (H + block - 1) x W and B x C x H x W.
+
+    Returns:
+        B x C x H x W, the dtype of ``padded`` (``out`` when given).
+    """
+    height, width = padded.shape[-2] - block + 1, padded.shape[-1] - block + 1
+    rows = torch.add(padded[..., 0:width], padded[..., 1:width + 1], out=rows)
+    for k in range(2, block):
+        rows += padded[..., k:k + width]
+    out = torch.add(rows[..., 0:height, :], rows[..., 1:height + 1, :], out=out)
+    for k in range(2, block):
+        out += rows[..., k:k + height, :]
+    return out
 
 
 def census_cost_volume(
