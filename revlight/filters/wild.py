@@ -63,8 +63,10 @@ def top_share(values: Tensor, top: float, ties: str = "all") -> Tensor:
 class WILD:
     """``filter=wild``: keep the pixels every chosen confidence measure trusts.
 
-    The defaults reproduce the BMVC 2017 program (Tosi et al.) the paper ran; four options
-    keep revlight's own variants, each changing one thing:
+    The defaults reproduce the BMVC 2017 program (Tosi et al.) the paper ran; five options
+    (apkr_mode, ties, med_border, dsm_index, lrc_valid) keep revlight's own variants, each
+    changing one measure (ties also the top shares' cut), and ``compile`` only how APKR is
+    computed:
 
     Args:
         measures: which of da, ds, lrc, apkr, dsm, uc, med to use (all seven by default, as
@@ -142,9 +144,8 @@ class WILD:
             raise ValueError(f"lrc_valid must be true or false, got {lrc_valid!r}")
         if compile not in (True, False, "auto"):
             raise ValueError(f"compile must be true, false or 'auto', got {compile!r}")
-        self.compile = compile
         self.apkr_mode, self.ties, self.med_border = apkr_mode, ties, med_border
-        self.dsm_index, self.lrc_valid = dsm_index, lrc_valid
+        self.dsm_index, self.lrc_valid, self.compile = dsm_index, lrc_valid, compile
 
     def __repr__(self) -> str:
         return (
