@@ -302,24 +302,19 @@ class CensusCosts:
             raise ValueError(f"negative shifts need edges='authors', got d={d}")
         if not authors and d >= width:
             return out.fill_(torch.inf)
-        # copy_ then mul_: a multiply straight from int32 into float32 is several times
-        # slower; the result is the same float32 product.
         if authors:
             out.copy_(self.sums(d))
-            if self.scale != 1.0:
-                out.mul_(self.scale)
-            return out
-        diff = self._distances(d)
-        if self.block == 1:
-            out.copy_(diff)
-            if self.scale != 1.0:
-                out.mul_(self.scale)
+        elif self.block == 1:
+            out.copy_(self._distances(d))
         else:
+            self._distances(d)
             self._diff[..., :d] = 0  # impossible cells take no part in any box
             out.copy_(self._box_sums())
             self._rescale(d, out)
-            if self.scale != 1.0:
-                out *= self.scale
+        # copy_ then mul_: a multiply straight from int32 into float32 is several times
+        # slower; the result is the same float32 product.
+        if self.scale != 1.0:
+            out.mul_(self.scale)
         if not authors:
             out[..., :d] = torch.inf
         return out
@@ -357,10 +352,11 @@ class CensusCosts:
         source = torch.where((source < 0) | (source >= width), 0, source)
         right = self._right[..., width:2 * width].index_select(3, source)
         diff = popcount_(torch.bitwise_xor(self.left[..., a:b], right))
+        if self.block == 1:
+            return diff
         # Zero outside the image; cells inside the image but beyond c0 - r .. c1 + r never
         # reach the columns asked for.
-        padded = F.pad(diff, (r - (c0 - a), r - (b - c1), r, r))
-        return diff if self.block == 1 else box_sums(padded, self.block)
+        return box_sums(F.pad(diff, (r - (c0 - a), r - (b - c1), r, r)), self.block)
 
     def _box_sums(self) -> Tensor:
         """The box sums of the distances (zero outside the image), int32 B x 1 x H x W."""
