@@ -14,3 +14,4 @@ med_border: replicate  # replicate: MED's median of the 8-bit map with replicate
 dsm_index: uchar  # uchar: DSM reads the right view at column (x - d1) mod 256, as the program's 8-bit index does (wrong beyond column 255); exact: at x - d1
 lrc_valid: false  # true: LRC also fails where either view's disparity is 0 (revlight's); false: a right 0 confirms a left 1 (the program)
 compile: auto  # APKR's window loop by torch.compile: true, false, or auto (images of 2^17 pixels or more); same sums up to float rounding
+native: auto  # C kernels (revlight.native) for APKR's scan and window sums on CPU tensors: auto (where a C compiler builds them; compile then plays no part), true, false; the same numbers up to float rounding

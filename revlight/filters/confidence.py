@@ -29,6 +29,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor
 
+from revlight import native as native_kernels
 from revlight.filters.lrc import left_right_check
 from revlight.matching.base import CHUNK_ELEMENTS
 
@@ -426,7 +427,7 @@ def peak_ratio(cost: Tensor, disp: Tensor) -> Tensor:
 
 
 def second_minimum_index(
-    cost: Tensor, disp: Tensor, chunk_elements: int = SCAN_CHUNK
+    cost: Tensor, disp: Tensor, chunk_elements: int = SCAN_CHUNK, native: bool | str = "auto",
 ) -> Tensor:
     """The candidate of the second local minimum of each cost curve, as the BMVC 2017 program.
 
@@ -440,10 +441,15 @@ def second_minimum_index(
         cost: B x (D+1) x H x W, lower = better.
         disp: B x 1 x H x W, the disparities d1 whose candidate is excluded.
         chunk_elements: bound on the elements of one chunk's temporaries.
+        native: whether a float32 volume on the CPU is scanned by :mod:`revlight.native`'s
+            C kernel (one pass, the same indices): "auto", true or false.
 
     Returns:
         B x 1 x H x W long.
     """
+    if cost.dtype == torch.float32 and native_kernels.use(native, cost, disp):
+        _check_cost(cost, disp)
+        return native_kernels.second_minimum_index(cost, _candidate(disp, cost.shape[1]))
     out = torch.zeros(disp.shape, dtype=torch.long, device=cost.device)
     for y0, y1, _, value in _other_minima(cost, disp, True, chunk_elements):
         best, index = value.min(dim=1, keepdim=True)  # the first of equal minima
@@ -453,7 +459,7 @@ def second_minimum_index(
 
 def apkr(
     cost: Tensor, disp_l: Tensor, window: int = 25, mode: str = "own",
-    compile: bool | str = "auto",
+    compile: bool | str = "auto", native: bool | str = "auto",
 ) -> Tensor:
     """APKR: peak ratios (c2m + 0.01) / (c1 + 0.01) summed over the window around each pixel.
 
@@ -470,6 +476,8 @@ def apkr(
             ratios summed (see :func:`apkr_at_centre`).
         compile: ``"authors"`` mode: whether to compile its window loop (see
             :func:`apkr_at_centre`).
+        native: ``"authors"`` mode: whether its scan and window sums run in the C kernels
+            (see :func:`apkr_at_centre`).
 
     Returns:
         B x 1 x H x W float32.
@@ -477,7 +485,8 @@ def apkr(
     _check_window(window)
     if mode == "authors":
         return apkr_at_centre(cost, _candidate(disp_l, cost.shape[1]),
-                              second_minimum_index(cost, disp_l), window, compile=compile)
+                              second_minimum_index(cost, disp_l, native=native), window,
+                              compile=compile, native=native)
     if mode != "own":
         raise ValueError(f"mode must be 'own' or 'authors', got {mode!r}")
     return window_sum(peak_ratio(cost, disp_l), window)
@@ -500,6 +509,7 @@ _compile_failed = False
 def apkr_at_centre(
     cost: Tensor, c1_index: Tensor, c2m_index: Tensor, window: int = 25,
     chunk_elements: int = APKR_CHUNK, compile: bool | str = "auto",
+    native: bool | str = "auto",
 ) -> Tensor:
     """The program's APKR: sum over the window's in-image pixels q of
     ``(cost[c2m_index(p), q] + 0.01) / (cost[c1_index(p), q] + 0.01)``, for each pixel p.
@@ -524,6 +534,9 @@ def apkr_at_centre(
         chunk_elements: bound on the elements gathered at once (eager).
         compile: True, False, or ``"auto"``: compiled for images of at least
             :data:`APKR_COMPILE_PIXELS` pixels.
+        native: True, False, or ``"auto"``: a float32 volume on the CPU is summed by
+            :mod:`revlight.native`'s C kernel (one loop over each window's in-image pixels,
+            several times faster than the compiled loop; then ``compile`` plays no part).
 
     Returns:
         B x 1 x H x W float32.
@@ -532,6 +545,11 @@ def apkr_at_centre(
     if compile not in (True, False, "auto"):
         raise ValueError(f"compile must be true, false or 'auto', got {compile!r}")
     batch, ncand, height, width = cost.shape
+    area = float(window * window)
+    if (cost.dtype == torch.float32 and window <= native_kernels.MAX_APKR_WINDOW
+            and native_kernels.use(native, cost, c1_index, c2m_index)):
+        sums = native_kernels.apkr_window_sums(cost, c1_index, c2m_index, window, PKR_EPS)
+        return sums / area * area
     if compile == "auto":
         compile = height * width >= APKR_COMPILE_PIXELS
     out = None
@@ -541,7 +559,6 @@ def apkr_at_centre(
         out = _apkr_eager(cost, c1_index, c2m_index, window, chunk_elements)
     inside = window_count(height, width, window, cost.device)
     out -= window * window - inside  # the out-of-image ratios of exactly 1
-    area = float(window * window)
     return out / area * area
 
 

@@ -15,6 +15,7 @@ from collections.abc import Sequence
 import torch
 from torch import Tensor
 
+from revlight import native as native_kernels
 from revlight.filters import confidence
 from revlight.matching.base import Matcher, Matching
 
@@ -91,6 +92,9 @@ class WILD:
         compile: whether ``apkr_mode="authors"`` compiles its window loop with
             ``torch.compile`` (true, false, or "auto": for images of at least 2**17 pixels).
             The same sums up to float rounding; see :func:`confidence.apkr_at_centre`.
+        native: whether APKR's scan and window sums (``apkr_mode="authors"``) run in
+            :mod:`revlight.native`'s C kernels on CPU tensors: "auto" (where they compile;
+            ``compile`` then plays no part), true or false.
     """
 
     def __init__(
@@ -108,6 +112,7 @@ class WILD:
         dsm_index: str = "uchar",
         lrc_valid: bool = False,
         compile: bool | str = "auto",
+        native: bool | str = "auto",
     ) -> None:
         if isinstance(measures, str) or not isinstance(measures, Sequence) or not measures:
             raise ValueError(
@@ -146,6 +151,7 @@ class WILD:
             raise ValueError(f"compile must be true, false or 'auto', got {compile!r}")
         self.apkr_mode, self.ties, self.med_border = apkr_mode, ties, med_border
         self.dsm_index, self.lrc_valid, self.compile = dsm_index, lrc_valid, compile
+        self.native = native_kernels.check_native(native)
 
     def __repr__(self) -> str:
         return (
@@ -154,7 +160,7 @@ class WILD:
             f"ds_window={self.ds_window}, apkr_window={self.apkr_window}, "
             f"apkr_mode={self.apkr_mode!r}, ties={self.ties!r}, med_border={self.med_border!r}, "
             f"dsm_index={self.dsm_index!r}, lrc_valid={self.lrc_valid}, "
-            f"compile={self.compile!r})"
+            f"compile={self.compile!r}, native={self.native!r})"
         )
 
     def confidences(
@@ -184,7 +190,7 @@ class WILD:
                                                            self.med_border)
             elif name == "apkr":
                 maps[name] = confidence.apkr(cost, disp, self.apkr_window, self.apkr_mode,
-                                             self.compile)
+                                             self.compile, self.native)
             elif name == "uc":
                 maps[name] = confidence.uniqueness(cost, disp, self.ties)
             elif name == "lrc":

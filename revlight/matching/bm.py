@@ -19,6 +19,7 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
+from revlight import native as native_kernels
 from revlight.matching.base import Matcher, Matching, check_pair, fast_winner_take_all
 from revlight.matching.census import (
     CensusCosts,
@@ -48,11 +49,15 @@ class BlockMatcher(Matcher):
             the module docstring.
         grey: ``"opencv"``: census on the 8-bit grey levels of OpenCV's
             ``cvtColor(BGR2GRAY)``, as the program; ``"luma"``: on the float ITU-R 601 luma.
+        native: whether the ``"authors"`` volume, the self-matching and the
+            winner-take-all of CPU tensors run in :mod:`revlight.native`'s C kernels (the
+            same numbers, several times faster): ``"auto"`` (where they compile), true or
+            false.
     """
 
     def __init__(
         self, max_disp: int = 192, census_window: int = 5, block: int = 5,
-        edges: str = "authors", grey: str = "opencv",
+        edges: str = "authors", grey: str = "opencv", native: bool | str = "auto",
     ) -> None:
         super().__init__(max_disp)
         self.census_window = check_census_window(census_window)
@@ -61,6 +66,7 @@ class BlockMatcher(Matcher):
         if grey not in GREYS:
             raise ValueError(f"grey must be one of {', '.join(GREYS)}, got {grey!r}")
         self.grey = grey
+        self.native = native_kernels.check_native(native)
         # Costs on the program's scale: box sums of Hamming distances / (bits x cells).
         self.scale = 1.0 / (census_bits(census_window) * block * block)
 
@@ -68,7 +74,7 @@ class BlockMatcher(Matcher):
         return (
             f"{type(self).__name__}(max_disp={self.max_disp}, census_window="
             f"{self.census_window}, block={self.block}, edges={self.edges!r}, "
-            f"grey={self.grey!r})"
+            f"grey={self.grey!r}, native={self.native!r})"
         )
 
     def census(self, image: Tensor) -> Tensor:
@@ -88,8 +94,12 @@ class BlockMatcher(Matcher):
         ``edges="valid"``: +inf where x - d < 0; ``"authors"``: finite everywhere.
         """
         check_pair(left, right)
-        return census_cost_volume(self.census(left), self.census(right), self.max_disp,
-                                  self.block, self.edges, self.scale)
+        codes_left, codes_right = self.census(left), self.census(right)
+        if self.edges == "authors" and native_kernels.use(self.native, left):
+            return native_kernels.census_volume(codes_left, codes_right, self.max_disp + 1,
+                                                self.block, self.scale)
+        return census_cost_volume(codes_left, codes_right, self.max_disp, self.block,
+                                  self.edges, self.scale)
 
     def __call__(self, left: Tensor, right: Tensor) -> Matching:
         """Match a pair: :class:`Matching` with both views' disparities and the volume.
@@ -98,6 +108,9 @@ class BlockMatcher(Matcher):
         d, 0 where nothing is finite), read faster off the volume this matcher built.
         """
         cost = self.cost_volume(left, right)
+        if native_kernels.use(self.native, cost):
+            disparity, disparity_right = native_kernels.winner_take_all(cost)
+            return Matching(disparity=disparity, disparity_right=disparity_right, cost=cost)
         return fast_winner_take_all(cost)
 
     def self_cost_min(self, image: Tensor, radius: int) -> Tensor:
@@ -126,6 +139,9 @@ class BlockMatcher(Matcher):
             raise ValueError(f"radius must be a positive integer, got {radius!r}")
         check_pair(image, image)
         codes = self.census(image)
+        if self.edges == "authors" and native_kernels.use(self.native, image):
+            best = native_kernels.census_self_min(codes, radius, self.block)
+            return best.to(torch.float32).mul_(self.scale)
         costs = CensusCosts(codes, codes, self.block, self.edges, self.scale)
         width = codes.shape[-1]
         best = torch.full(codes.shape, torch.inf, dtype=torch.float32, device=image.device)

@@ -1,0 +1,342 @@
+"""Native CPU kernels for BM and WILD: ``kernels.c``, compiled on first use, called by ctypes.
+
+The hot loops of the BMVC 2017 program that BM/W reproduces (the census cost volume, both
+views' winner-take-all, the second local minimum, APKR's window sums and the DSM
+self-matching) read and write the volume once each in C, where the torch code beside them
+(:mod:`revlight.matching.census`, :mod:`revlight.filters.confidence`) needs many passes of
+small tensor operations. Both compute the same numbers: integers and winners bit for bit,
+APKR's float sums up to the order of their additions (tested in ``tests/test_native.py``).
+
+The source is compiled once per machine with the C compiler found as ``$CC``, ``cc``, ``gcc``
+or ``clang`` (the one torch.compile needs too), ``-O3 -march=native`` without fast-math, into
+``$REVLIGHT_NATIVE_CACHE`` (default ``~/.cache/revlight/native``), keyed by the source, the
+flags, the compiler and the CPU. Work is split over ``torch.get_num_threads()`` threads, each
+a ctypes call (which releases the GIL) on its own planes or rows.
+
+Components take ``native``: ``"auto"`` (the kernels for CPU tensors where they compile, the
+torch code otherwise, after one warning), ``True`` (the kernels, or an error saying why not)
+or ``False`` (the torch code, which is also the one for CUDA tensors).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import os
+import platform
+import shutil
+import subprocess
+import tempfile
+import threading
+import warnings
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import torch
+from torch import Tensor
+
+SOURCE = Path(__file__).with_name("kernels.c")
+#: No fast-math: the float results must be torch's.
+FLAGS = ("-O3", "-std=c99", "-shared", "-fPIC")
+#: Tried first; dropped if the compiler refuses it.
+NATIVE_ARCH = "-march=native"
+#: Largest APKR window the kernel's partial sums hold.
+MAX_APKR_WINDOW = 1023
+
+_lock = threading.Lock()
+_library: ctypes.CDLL | None = None
+_failure: str | None = None
+_P = ctypes.c_void_p
+_I = ctypes.c_int
+_F = ctypes.c_float
+_SIGNATURES = {
+    "rl_census_box_costs": (_P, _P, _I, _I, _I, _I, _I, _F, _P, _P, _P, _P),
+    "rl_wta": (_P, _I, _I, _I, _I, _I, _P, _P, _P, _P),
+    "rl_second_minimum_index": (_P, _P, _I, _I, _I, _I, _I, _P, _P),
+    "rl_apkr_window_sums": (_P, _P, _P, _I, _I, _I, _I, _F, _I, _I, _P),
+}
+
+
+def check_native(native: bool | str, name: str = "native") -> bool | str:
+    """The value if it is True, False or "auto", else ValueError."""
+    if native not in (True, False, "auto") or (native != "auto" and not isinstance(native, bool)):
+        raise ValueError(f"{name} must be true, false or 'auto', got {native!r}")
+    return native
+
+
+def _compiler() -> str | None:
+    for name in (os.environ.get("CC"), "cc", "gcc", "clang"):
+        if name and shutil.which(name):
+            return shutil.which(name)
+    return None
+
+
+def _cpu_signature() -> str:
+    try:
+        text = Path("/proc/cpuinfo").read_text()
+        lines = [line for line in text.splitlines() if line.startswith(("flags", "model name"))]
+        return "\n".join(sorted(set(lines)))
+    except OSError:
+        return platform.processor() or platform.machine()
+
+
+def _cache_dir() -> Path:
+    root = os.environ.get("REVLIGHT_NATIVE_CACHE")
+    if root:
+        return Path(root)
+    base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
+    return Path(base) / "revlight" / "native"
+
+
+def _build(compiler: str) -> Path:
+    """The compiled library's path, compiling it (atomically) if the cache lacks it."""
+    source = SOURCE.read_bytes()
+    errors = []
+    for arch in ((NATIVE_ARCH,), ()):
+        flags = (*FLAGS, *arch)
+        key = hashlib.sha256(b"\0".join(
+            [source, " ".join(flags).encode(), compiler.encode(), _cpu_signature().encode(),
+             platform.machine().encode()])).hexdigest()[:16]
+        target = _cache_dir() / f"kernels-{key}.so"
+        if target.exists():
+            return target
+        target.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(suffix=".so", dir=target.parent)
+        os.close(fd)
+        try:
+            run = subprocess.run([compiler, *flags, str(SOURCE), "-o", tmp, "-lm"],
+                                 capture_output=True, text=True, timeout=300)
+            if run.returncode == 0:
+                os.replace(tmp, target)
+                return target
+            errors.append(f"{' '.join(flags)}: {run.stderr.strip()[-500:]}")
+        finally:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+    raise RuntimeError("; ".join(errors))
+
+
+def library() -> ctypes.CDLL | None:
+    """The loaded kernels, compiled on the first call; None (and :func:`failure` says why)
+    where no C compiler builds them."""
+    global _library, _failure
+    with _lock:
+        if _library is not None or _failure is not None:
+            return _library
+        compiler = _compiler()
+        if compiler is None:
+            _failure = "no C compiler found ($CC, cc, gcc or clang)"
+            return None
+        try:
+            lib = ctypes.CDLL(str(_build(compiler)))
+        except (OSError, RuntimeError, subprocess.SubprocessError) as error:
+            _failure = f"compiling {SOURCE.name} with {compiler} failed: {error}"
+            return None
+        for name, argtypes in _SIGNATURES.items():
+            function = getattr(lib, name)
+            function.argtypes = argtypes
+            function.restype = None
+        _library = lib
+        return lib
+
+
+def failure() -> str | None:
+    """Why the kernels are unavailable, or None (after :func:`library` was called)."""
+    return _failure
+
+
+def use(native: bool | str, *tensors: Tensor) -> bool:
+    """Whether to run the native kernels on these tensors.
+
+    ``False``: no. ``"auto"``: where every tensor is on the CPU and the kernels load (a
+    warning, once, when they do not). ``True``: as ``"auto"``, but an error when they cannot.
+
+    Raises:
+        RuntimeError: ``native=True`` and a tensor is not on the CPU, or no kernels.
+    """
+    check_native(native)
+    if native is False:
+        return False
+    if any(t.device.type != "cpu" for t in tensors):
+        if native is True:
+            raise RuntimeError("native=true needs CPU tensors; use native=auto on other devices")
+        return False
+    had_failed = _failure is not None
+    if library() is None:
+        if native is True:
+            raise RuntimeError(f"native=true but the native kernels are unavailable: {_failure}")
+        if not had_failed:
+            warnings.warn(f"revlight's native kernels are unavailable, the torch code runs "
+                          f"instead: {_failure}", RuntimeWarning, stacklevel=3)
+        return False
+    return True
+
+
+def _split(total: int) -> list[tuple[int, int]]:
+    """[0, total) in at most torch.get_num_threads() contiguous, nearly equal parts."""
+    parts = max(1, min(torch.get_num_threads(), total))
+    bounds = [total * i // parts for i in range(parts + 1)]
+    return [(a, b) for a, b in zip(bounds[:-1], bounds[1:]) if b > a]
+
+
+def _parallel(job, parts: list) -> list:
+    """job(part) for every part, on threads when there are several."""
+    if len(parts) <= 1:
+        return [job(part) for part in parts]
+    with ThreadPoolExecutor(max_workers=len(parts)) as pool:
+        return list(pool.map(job, parts))
+
+
+def _ptr(t: Tensor) -> int:
+    return t.data_ptr()
+
+
+def _codes(codes: Tensor) -> Tensor:
+    if codes.dtype != torch.int32 or codes.dim() != 4 or codes.shape[1] != 1:
+        raise ValueError(f"census codes must be int32 B x 1 x H x W, got {codes.dtype} "
+                         f"{tuple(codes.shape)}")
+    return codes.contiguous()
+
+
+def census_volume(left: Tensor, right: Tensor, ncand: int, block: int, scale: float) -> Tensor:
+    """:func:`revlight.matching.census.census_cost_volume` with ``edges="authors"``.
+
+    Args:
+        left, right: B x 1 x H x W int32 census codes.
+        ncand: number of candidates (max_disp + 1).
+        block: odd box side.
+        scale: factor of every cost (float32 multiply).
+
+    Returns:
+        B x ncand x H x W float32, contiguous.
+    """
+    lib = library()
+    left, right = _codes(left), _codes(right)
+    batch, _, height, width = left.shape
+    cost = torch.empty(batch, ncand, height, width, dtype=torch.float32)
+    for b in range(batch):
+        lc, rc, out = left[b, 0], right[b, 0], cost[b]
+
+        def job(part, lc=lc, rc=rc, out=out):
+            d0, d1 = part
+            ring = torch.empty(block * width, dtype=torch.int32)
+            acc = torch.empty(2 * width, dtype=torch.int32)
+            lib.rl_census_box_costs(_ptr(lc), _ptr(rc), height, width, block // 2, d0, d1,
+                                    scale, _ptr(ring), _ptr(acc), _ptr(out[d0]), None)
+
+        _parallel(job, _split(ncand))
+    return cost
+
+
+def census_self_min(codes: Tensor, radius: int, block: int) -> Tensor:
+    """The lowest integer box cost of each pixel against itself shifted by s, over
+    0 < |s| <= radius, a column outside the image being column 0 (``edges="authors"``).
+
+    Returns:
+        B x 1 x H x W int32 (unscaled sums).
+    """
+    lib = library()
+    codes = _codes(codes)
+    batch, _, height, width = codes.shape
+    shifts = [s for s in range(-radius, radius + 1) if s != 0]
+    best = torch.empty(codes.shape, dtype=torch.int32)
+    for b in range(batch):
+        image = codes[b, 0]
+
+        def job(part, image=image):
+            mine = torch.full((height, width), torch.iinfo(torch.int32).max, dtype=torch.int32)
+            ring = torch.empty(block * width, dtype=torch.int32)
+            acc = torch.empty(2 * width, dtype=torch.int32)
+            segment = shifts[part[0]:part[1]]
+            runs = [r for r in ([s for s in segment if s < 0], [s for s in segment if s > 0])
+                    if r]
+            for run in runs:
+                lib.rl_census_box_costs(_ptr(image), _ptr(image), height, width, block // 2,
+                                        run[0], run[-1] + 1, 1.0, _ptr(ring), _ptr(acc), None,
+                                        _ptr(mine))
+            return mine
+
+        mins = _parallel(job, _split(len(shifts)))
+        best[b, 0] = torch.stack(mins).amin(0)
+    return best
+
+
+def _volume(cost: Tensor) -> Tensor:
+    if cost.dtype != torch.float32 or cost.dim() != 4:
+        raise ValueError(f"a cost volume must be float32 B x (D+1) x H x W, got {cost.dtype} "
+                         f"{tuple(cost.shape)}")
+    return cost.contiguous()
+
+
+def winner_take_all(cost: Tensor) -> tuple[Tensor, Tensor]:
+    """Both views' disparities of a volume, as :func:`revlight.matching.base.winner_take_all`.
+
+    Returns:
+        (left, right), B x 1 x H x W float32 each.
+    """
+    lib = library()
+    cost = _volume(cost)
+    batch, ncand, height, width = cost.shape
+    left = torch.empty(batch, 1, height, width, dtype=torch.float32)
+    right = torch.empty_like(left)
+    for b in range(batch):
+        def job(part, b=b):
+            best = torch.empty(width, dtype=torch.float32)
+            arg = torch.empty(width, dtype=torch.int32)
+            lib.rl_wta(_ptr(cost[b]), ncand, height, width, part[0], part[1], _ptr(left[b]),
+                       _ptr(right[b]), _ptr(best), _ptr(arg))
+
+        _parallel(job, _split(height))
+    return left, right
+
+
+def second_minimum_index(cost: Tensor, own: Tensor) -> Tensor:
+    """:func:`revlight.filters.confidence.second_minimum_index` given each pixel's own
+    candidate ``own`` (B x 1 x H x W long in 0..D).
+
+    Returns:
+        B x 1 x H x W long.
+    """
+    lib = library()
+    cost = _volume(cost)
+    own = own.to(torch.int64).contiguous()
+    batch, ncand, height, width = cost.shape
+    out = torch.empty(own.shape, dtype=torch.int64)
+    for b in range(batch):
+        def job(part, b=b):
+            best = torch.empty(width, dtype=torch.float32)
+            lib.rl_second_minimum_index(_ptr(cost[b]), _ptr(own[b]), ncand, height, width,
+                                        part[0], part[1], _ptr(out[b]), _ptr(best))
+
+        _parallel(job, _split(height))
+    return out
+
+
+def apkr_window_sums(cost: Tensor, c1: Tensor, c2: Tensor, window: int, eps: float) -> Tensor:
+    """The sums of :func:`revlight.filters.confidence.apkr_at_centre` over each window's
+    in-image pixels: ``(cost[c2(p), q] + eps) / (cost[c1(p), q] + eps)``.
+
+    Args:
+        cost: B x (D+1) x H x W float32.
+        c1, c2: B x 1 x H x W long candidates in 0..D.
+        window: odd side, at most :data:`MAX_APKR_WINDOW`.
+        eps: the epsilon of both costs.
+
+    Returns:
+        B x 1 x H x W float32.
+    """
+    if window > MAX_APKR_WINDOW:
+        raise ValueError(f"the native APKR takes windows up to {MAX_APKR_WINDOW}, got {window}")
+    lib = library()
+    cost = _volume(cost)
+    c1 = c1.to(torch.int64).contiguous()
+    c2 = c2.to(torch.int64).contiguous()
+    batch, ncand, height, width = cost.shape
+    out = torch.empty(c1.shape, dtype=torch.float32)
+    for b in range(batch):
+        def job(part, b=b):
+            lib.rl_apkr_window_sums(_ptr(cost[b]), _ptr(c1[b]), _ptr(c2[b]), ncand, height,
+                                    width, window, eps, part[0], part[1], _ptr(out[b]))
+
+        _parallel(job, _split(height))
+    return out
