@@ -26,3 +26,14 @@ def run_python(args: list[str], site: Path, cwd: Path) -> subprocess.CompletedPr
     env = {**os.environ, "PYTHONPATH": str(site)}
     return subprocess.run([sys.executable, *args], capture_output=True, text=True, cwd=cwd,
                           env=env, timeout=180)
+
+
+def skip_without_native(native: bool | str = True) -> None:
+    """Skip the calling test when it asks for revlight's native kernels and none build here."""
+    if native is True:
+        import pytest
+
+        from revlight import native as kernels
+
+        if kernels.library() is None:
+            pytest.skip(f"no native kernels here: {kernels.failure()}")

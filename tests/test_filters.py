@@ -15,6 +15,7 @@ from revlight.filters.holefill import fill_holes
 from revlight.filters.lrc import LeftRightCheck, left_right_check
 from revlight.filters.wild import WILD, top_share
 from revlight.matching.base import Matching, winner_take_all
+from helpers import skip_without_native
 
 INF = math.inf
 
@@ -210,25 +211,29 @@ def test_measures_are_batched():
 
 
 # -- the measures as the BMVC 2017 program computes them ----------------------------------------
-def test_second_minimum_index_strict_minima_first_of_equals_else_zero():
+@pytest.mark.parametrize("native", [False, True], ids=["torch", "native"])
+def test_second_minimum_index_strict_minima_first_of_equals_else_zero(native):
+    skip_without_native(native)
     # Strict local minima (below both neighbours; one neighbour at the ends), not d1's own:
     # (0,4) [9,2,6,4] -> 3; (1,3) [7,1,5,3] -> 3; (2,3) [4,2,6,2] -> 3. The plateau
     # (1,4) [8,3,1,1] and (2,4) [5,5,1,7] have no other minimum: 0, as every single valley.
     expected = torch.tensor([[[[0, 0, 0, 0, 3], [0, 0, 0, 3, 0], [0, 0, 0, 3, 0]]]])
-    assert torch.equal(C.second_minimum_index(VOLUME, D1), expected)
-    assert torch.equal(C.second_minimum_index(VOLUME, D1, chunk_elements=1), expected)
+    assert torch.equal(C.second_minimum_index(VOLUME, D1, native=native), expected)
+    assert torch.equal(C.second_minimum_index(VOLUME, D1, 1, native=native), expected)
     # Two other minima of equal cost 3 (d3, d5): the lowest, then the first; d0 is not one.
     curve = torch.tensor([5.0, 2, 7, 3, 9, 3, 8]).view(1, 7, 1, 1)
-    assert C.second_minimum_index(curve, torch.ones(1, 1, 1, 1)).item() == 3
+    assert C.second_minimum_index(curve, torch.ones(1, 1, 1, 1), native=native).item() == 3
 
 
-def test_apkr_at_centre_reads_the_window_at_the_centre_candidates():
+@pytest.mark.parametrize("native", [False, True], ids=["torch", "native"])
+def test_apkr_at_centre_reads_the_window_at_the_centre_candidates(native):
+    skip_without_native(native)
     g = torch.Generator().manual_seed(2)
     cost = torch.rand(2, 5, 7, 9, generator=g)
     c1 = torch.randint(0, 5, (2, 1, 7, 9), generator=g)
     c2 = torch.randint(0, 5, (2, 1, 7, 9), generator=g)
-    got = C.apkr_at_centre(cost, c1, c2, window=5)
-    also = C.apkr_at_centre(cost, c1, c2, window=5, chunk_elements=1)
+    got = C.apkr_at_centre(cost, c1, c2, window=5, native=native)
+    also = C.apkr_at_centre(cost, c1, c2, window=5, chunk_elements=1, native=native)
     for b in range(2):
         for y in range(7):
             for x in range(9):
@@ -242,8 +247,8 @@ def test_apkr_at_centre_reads_the_window_at_the_centre_candidates():
     # mode="authors" reads the candidates off d1 and second_minimum_index.
     d1 = winner_take_all(VOLUME.nan_to_num(posinf=50.0)).disparity
     finite = VOLUME.nan_to_num(posinf=50.0)
-    assert torch.equal(C.apkr(finite, d1, 3, mode="authors"), C.apkr_at_centre(
-        finite, d1.long(), C.second_minimum_index(finite, d1), 3))
+    assert torch.equal(C.apkr(finite, d1, 3, mode="authors", native=native), C.apkr_at_centre(
+        finite, d1.long(), C.second_minimum_index(finite, d1, native=native), 3, native=native))
 
 
 def test_median_with_replicated_border_as_medianblur():
@@ -470,10 +475,10 @@ def test_apkr_compiled_kernel_gives_the_eager_sums():
     cost = torch.rand(2, 6, 11, 13, generator=g)
     c1 = torch.randint(0, 6, (2, 1, 11, 13), generator=g)
     c2 = torch.randint(0, 6, (2, 1, 11, 13), generator=g)
-    eager = C.apkr_at_centre(cost, c1, c2, window=5, compile=False)
+    eager = C.apkr_at_centre(cost, c1, c2, window=5, compile=False, native=False)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", RuntimeWarning)
-        compiled = C.apkr_at_centre(cost, c1, c2, window=5, compile=True)
+        compiled = C.apkr_at_centre(cost, c1, c2, window=5, compile=True, native=False)
     if C._compile_failed:
         pytest.skip(f"torch.compile does not work here: {[str(w.message) for w in caught]}")
     torch.testing.assert_close(compiled, eager, rtol=1e-5, atol=1e-5)

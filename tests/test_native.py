@@ -1,0 +1,184 @@
+"""revlight.native: the C kernels compute what the torch code computes, and fall back to it."""
+
+from __future__ import annotations
+
+import math
+import warnings
+
+import pytest
+import torch
+
+from helpers import skip_without_native
+from revlight import native
+from revlight.filters import confidence as C
+from revlight.filters.wild import WILD
+from revlight.matching.base import Matching, fast_winner_take_all, winner_take_all
+from revlight.matching.bm import BlockMatcher
+from revlight.matching.census import census_cost_volume
+
+pytestmark = pytest.mark.usefixtures("kernels")
+
+
+@pytest.fixture
+def kernels():
+    skip_without_native(True)
+
+
+def codes(seed: int, shape: tuple[int, ...]) -> torch.Tensor:
+    """Random 24-bit census codes, with the runs of equal codes real images have."""
+    g = torch.Generator().manual_seed(seed)
+    raw = torch.randint(0, 1 << 24, shape, generator=g, dtype=torch.int32)
+    return torch.where(torch.rand(shape, generator=g) < 0.3, raw.roll(1, -1), raw)
+
+
+def integer_volume(seed: int, shape: tuple[int, ...], levels: int = 4) -> torch.Tensor:
+    """A volume of few levels (ties and plateaus everywhere), +inf on x - d < 0."""
+    g = torch.Generator().manual_seed(seed)
+    cost = torch.randint(0, levels, shape, generator=g).float()
+    d = torch.arange(shape[1]).view(1, -1, 1, 1)
+    x = torch.arange(shape[3]).view(1, 1, 1, -1)
+    return cost.masked_fill(x < d, math.inf)
+
+
+@pytest.mark.parametrize("block", [1, 3, 5])
+@pytest.mark.parametrize("size", [(2, 7, 9, 12), (1, 4, 3, 6), (1, 6, 6, 2)],
+                         ids=["wide", "narrow", "more-candidates-than-columns"])
+def test_census_volume_equals_the_torch_volume(block, size):
+    batch, ncand, height, width = size
+    left, right = codes(1, (batch, 1, height, width)), codes(2, (batch, 1, height, width))
+    expected = census_cost_volume(left, right, ncand - 1, block, "authors", 1 / 600)
+    got = native.census_volume(left, right, ncand, block, 1 / 600)
+    assert got.is_contiguous() and torch.equal(got, expected)
+
+
+@pytest.mark.parametrize("width", [3, 11, 40])
+def test_census_self_min_equals_the_torch_self_matching(width):
+    g = torch.Generator().manual_seed(width)
+    image = torch.rand(2, 3, 9, width, generator=g)
+    image[:, :, :, width // 2:] = image[:, :, :, :width - width // 2]  # repeated texture
+    for radius in (1, 4, 2 * width):
+        expected = BlockMatcher(max_disp=8, native=False).self_cost_min(image, radius)
+        got = BlockMatcher(max_disp=8, native=True).self_cost_min(image, radius)
+        assert torch.equal(got, expected), radius
+
+
+def test_winner_take_all_equals_the_shared_one_with_ties_inf_and_nan():
+    cost = integer_volume(3, (2, 6, 5, 9))
+    cost[0, :, 0, 0] = math.inf  # nothing finite: 0
+    cost[1, 2, 3, 4] = math.nan  # NaN counts as +inf
+    expected = winner_take_all(cost)
+    left, right = native.winner_take_all(cost)
+    assert torch.equal(left, expected.disparity)
+    assert torch.equal(right, expected.disparity_right)
+    wide = integer_volume(4, (1, 12, 3, 7))  # candidates beyond the image width
+    expected = fast_winner_take_all(wide)
+    left, right = native.winner_take_all(wide)
+    assert torch.equal(left, expected.disparity)
+    assert torch.equal(right, expected.disparity_right)
+
+
+@pytest.mark.parametrize("ncand", [2, 3, 9])
+def test_second_minimum_index_equals_the_torch_scan(ncand):
+    cost = integer_volume(ncand, (2, ncand, 6, 11), levels=3)
+    g = torch.Generator().manual_seed(5)
+    # Any disparity, not only the winner: the own candidate is an input.
+    disp = torch.randint(0, ncand, (2, 1, 6, 11), generator=g).float()
+    expected = C.second_minimum_index(cost, disp, native=False)
+    assert torch.equal(C.second_minimum_index(cost, disp, native=True), expected)
+    assert torch.equal(native.second_minimum_index(cost, disp.long()), expected)
+
+
+@pytest.mark.parametrize("window", [1, 5, 25])
+def test_apkr_window_sums_equal_the_torch_sums(window):
+    g = torch.Generator().manual_seed(window)
+    cost = torch.rand(2, 7, 13, 30, generator=g)
+    c1 = torch.randint(0, 7, (2, 1, 13, 30), generator=g)
+    c2 = torch.randint(0, 7, (2, 1, 13, 30), generator=g)
+    expected = C.apkr_at_centre(cost, c1, c2, window, compile=False, native=False)
+    got = C.apkr_at_centre(cost, c1, c2, window, native=True)
+    torch.testing.assert_close(got, expected, rtol=1e-5, atol=1e-5)
+
+
+def test_bm_and_wild_give_the_torch_results_on_a_scene():
+    from revlight.data.synth import render_frame
+
+    frame = render_frame(7, height=48, width=96)
+    left = torch.from_numpy(frame["left"]).permute(2, 0, 1)[None]
+    right = torch.from_numpy(frame["right"]).permute(2, 0, 1)[None]
+    results = {}
+    for flag in (False, True):
+        matcher = BlockMatcher(max_disp=32, native=flag)
+        matching = matcher(left, right)
+        mask = WILD(native=flag)(matching, left, right, matcher)
+        results[flag] = (matching, mask)
+    (m0, k0), (m1, k1) = results[False], results[True]
+    assert torch.equal(m1.cost, m0.cost)
+    assert torch.equal(m1.disparity, m0.disparity)
+    assert torch.equal(m1.disparity_right, m0.disparity_right)
+    assert 0 < int(k0.sum()) and torch.equal(k1, k0)
+
+
+def test_valid_edges_keep_the_torch_volume_and_use_the_native_winners():
+    image = torch.rand(1, 3, 10, 20, generator=torch.Generator().manual_seed(6))
+    ours = BlockMatcher(max_disp=6, edges="valid", native=True)(image, image.roll(2, -1))
+    torch_only = BlockMatcher(max_disp=6, edges="valid", native=False)(image, image.roll(2, -1))
+    assert torch.isinf(ours.cost).any()  # the "valid" volume: +inf for x - d < 0
+    assert torch.equal(ours.cost, torch_only.cost)
+    assert torch.equal(ours.disparity, torch_only.disparity)
+    assert torch.equal(ours.disparity_right, torch_only.disparity_right)
+
+
+def test_use_is_false_off_the_cpu_and_for_false():
+    meta = torch.empty(1, 1, 2, 2, device="meta")
+    assert native.use("auto", torch.zeros(1)) is True
+    assert native.use(False, torch.zeros(1)) is False
+    assert native.use("auto", meta) is False
+    with pytest.raises(RuntimeError, match="needs CPU tensors"):
+        native.use(True, meta)
+    for bad in ("yes", 1, None):
+        with pytest.raises(ValueError, match="native must be true, false or 'auto'"):
+            native.check_native(bad)
+    with pytest.raises(ValueError, match="native must be"):
+        BlockMatcher(native="on")
+    with pytest.raises(ValueError, match="native must be"):
+        WILD(native="on")
+
+
+@pytest.fixture
+def fresh(monkeypatch, tmp_path):
+    """A process state with no kernels loaded yet and an empty cache."""
+    monkeypatch.setattr(native, "_library", None)
+    monkeypatch.setattr(native, "_failure", None)
+    monkeypatch.setenv("REVLIGHT_NATIVE_CACHE", str(tmp_path))
+    return tmp_path
+
+
+def test_a_failing_compiler_falls_back_to_torch_with_one_warning(fresh, monkeypatch):
+    monkeypatch.setenv("CC", "false")
+    with pytest.warns(RuntimeWarning, match="native kernels are unavailable.*failed"):
+        assert native.use("auto", torch.zeros(1)) is False
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert native.use("auto", torch.zeros(1)) is False  # warned once
+    with pytest.raises(RuntimeError, match="native=true but the native kernels are unavailable"):
+        native.use(True, torch.zeros(1))
+    image = torch.rand(1, 3, 8, 16, generator=torch.Generator().manual_seed(8))
+    matching = BlockMatcher(max_disp=4)(image, image)  # the torch code, same answer
+    assert isinstance(matching, Matching) and torch.equal(
+        matching.disparity, torch.zeros_like(matching.disparity))
+
+
+def test_no_compiler_says_so(fresh, monkeypatch):
+    monkeypatch.setattr(native, "_compiler", lambda: None)
+    assert native.library() is None
+    assert "no C compiler" in native.failure()
+
+
+def test_the_library_is_compiled_once_into_the_cache(fresh):
+    assert native.library() is not None
+    built = list(fresh.glob("kernels-*.so"))
+    assert len(built) == 1
+    stamp = built[0].stat().st_mtime_ns
+    native._library = None  # a new process: loads the cached file, compiles nothing
+    assert native.library() is not None
+    assert list(fresh.glob("*")) == built and built[0].stat().st_mtime_ns == stamp
