@@ -14,7 +14,7 @@ from revlight.filters import confidence as C
 from revlight.filters.wild import WILD
 from revlight.matching.base import Matching, fast_winner_take_all, winner_take_all
 from revlight.matching.bm import BlockMatcher
-from revlight.matching.census import census_cost_volume
+from revlight.matching.census import census_cost_volume, census_transform
 
 pytestmark = pytest.mark.usefixtures("kernels")
 
@@ -38,6 +38,18 @@ def integer_volume(seed: int, shape: tuple[int, ...], levels: int = 4) -> torch.
     d = torch.arange(shape[1]).view(1, -1, 1, 1)
     x = torch.arange(shape[3]).view(1, 1, 1, -1)
     return cost.masked_fill(x < d, math.inf)
+
+
+@pytest.mark.parametrize("window", [3, 5])
+@pytest.mark.parametrize("size", [(2, 9, 14), (1, 3, 4)], ids=["image", "smaller-than-window"])
+def test_census_equals_the_torch_transform(window, size):
+    g = torch.Generator().manual_seed(window)
+    grey = torch.randint(0, 4, (size[0], 1, *size[1:]), generator=g).float()  # many ties
+    for inclusive in (False, True):
+        for zero_border in (False, True):
+            expected = census_transform(grey, window, inclusive, zero_border, native=False)
+            got = census_transform(grey, window, inclusive, zero_border, native=True)
+            assert torch.equal(got, expected), (inclusive, zero_border)
 
 
 @pytest.mark.parametrize("block", [1, 3, 5])
@@ -97,6 +109,26 @@ def test_apkr_window_sums_equal_the_torch_sums(window):
     expected = C.apkr_at_centre(cost, c1, c2, window, compile=False, native=False)
     got = C.apkr_at_centre(cost, c1, c2, window, native=True)
     torch.testing.assert_close(got, expected, rtol=1e-5, atol=1e-5)
+
+
+def disparity_map(seed: int, shape=(2, 1, 17, 23)) -> torch.Tensor:
+    """Disparities with plateaus, half-pixel values and a few negative ones."""
+    g = torch.Generator().manual_seed(seed)
+    d = torch.randint(-1, 6, shape, generator=g).float()
+    d = torch.where(torch.rand(shape, generator=g) < 0.2, d + 0.5, d)
+    return torch.where(torch.rand(shape, generator=g) < 0.5, d.roll(1, -1), d)
+
+
+@pytest.mark.parametrize("window", [1, 3, 11, 41])
+def test_da_ds_med_equal_the_torch_measures(window):
+    disp = disparity_map(window)
+    for fn in (C.disparity_agreement, C.disparity_scattering):
+        assert torch.equal(fn(disp, window, native=True), fn(disp, window, native=False)), fn
+    for border in ("valid", "replicate"):
+        for tolerance in (0.0, 1.0):
+            expected = C.median_consistency(disp, window, tolerance, border, native=False)
+            got = C.median_consistency(disp, window, tolerance, border, native=True)
+            assert torch.equal(got, expected), (border, tolerance)
 
 
 def test_bm_and_wild_give_the_torch_results_on_a_scene():

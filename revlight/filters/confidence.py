@@ -140,15 +140,19 @@ def window_sum(values: Tensor, window: int) -> Tensor:
 def _neighbours(disp: Tensor, window: int, replicate: bool = False) -> Iterator[Tensor]:
     """Each offset's shifted copy of ``disp`` over the window (views; NaN outside the image,
     or the nearest border value with ``replicate``)."""
-    r = window // 2
     height, width = disp.shape[2:]
-    if replicate:
-        padded = F.pad(disp.to(torch.float32), (r, r, r, r), mode="replicate")
-    else:
-        padded = F.pad(disp.to(torch.float32), (r, r, r, r), value=math.nan)
+    padded = _padded(disp, window, replicate)
     for dy in range(window):
         for dx in range(window):
             yield padded[:, :, dy:dy + height, dx:dx + width]
+
+
+def _padded(disp: Tensor, window: int, replicate: bool = False) -> Tensor:
+    """``disp`` float32 padded by ``window // 2``: NaN outside (or the border replicated)."""
+    r = window // 2
+    if replicate:
+        return F.pad(disp.to(torch.float32), (r, r, r, r), mode="replicate")
+    return F.pad(disp.to(torch.float32), (r, r, r, r), value=math.nan)
 
 
 def _counter(disp: Tensor, window: int) -> Tensor:
@@ -222,7 +226,8 @@ def _check_ties(ties: str) -> None:
 
 
 def median_consistency(
-    disp_l: Tensor, window: int = 11, tolerance: float = 1.0, border: str = "valid"
+    disp_l: Tensor, window: int = 11, tolerance: float = 1.0, border: str = "valid",
+    native: bool | str = "auto",
 ) -> Tensor:
     """MED, binary: 1 where ``|d1 - median of d1 over the window| <= tolerance``.
 
@@ -238,6 +243,8 @@ def median_consistency(
             ``torch.median``. ``"replicate"``: as the BMVC 2017 program's OpenCV
             ``medianBlur``: the map is first saturated to 8 bits (0..255), and the window is
             filled out by replicating the border, so every median is of ``window**2`` values.
+        native: whether CPU maps are counted by :mod:`revlight.native`'s C kernel (the same
+            counts): "auto", true or false.
 
     Returns:
         B x 1 x H x W float32 of 0/1.
@@ -250,10 +257,14 @@ def median_consistency(
     if border == "replicate":
         d = torch.round(d).clamp_(0, 255)
     upper, lower = d + tolerance, d - tolerance
-    at_most, below = _counter(d, window), _counter(d, window)
-    for shifted in _neighbours(d, window, replicate=border == "replicate"):
-        at_most += shifted <= upper
-        below += shifted < lower
+    if native_kernels.use(native, d):
+        at_most, below = native_kernels.median_counts(
+            _padded(d, window, border == "replicate"), upper, lower, window)
+    else:
+        at_most, below = _counter(d, window), _counter(d, window)
+        for shifted in _neighbours(d, window, replicate=border == "replicate"):
+            at_most += shifted <= upper
+            below += shifted < lower
     if border == "replicate":
         rank = torch.tensor((window * window + 1) // 2, device=d.device)
     else:
@@ -262,7 +273,8 @@ def median_consistency(
     return ((at_most >= rank) & (below < rank)).to(torch.float32)
 
 
-def disparity_agreement(disp_l: Tensor, window: int = 11) -> Tensor:
+def disparity_agreement(disp_l: Tensor, window: int = 11, native: bool | str = "auto"
+                        ) -> Tensor:
     """DA: share of the window's in-image pixels whose d1 differs from the centre's by < 1.
 
     The centre itself counts (so the share is in (0, 1]).
@@ -270,6 +282,8 @@ def disparity_agreement(disp_l: Tensor, window: int = 11) -> Tensor:
     Args:
         disp_l: B x 1 x H x W.
         window: odd side of the window (the paper's 11).
+        native: whether CPU maps are counted by :mod:`revlight.native`'s C kernel (the same
+            counts): "auto", true or false.
 
     Returns:
         B x 1 x H x W float32 in (0, 1].
@@ -278,13 +292,17 @@ def disparity_agreement(disp_l: Tensor, window: int = 11) -> Tensor:
     _check_window(window)
     d = disp_l.to(torch.float32)
     lower, upper = d - 1.0, d + 1.0
-    agree = _counter(d, window)
-    for shifted in _neighbours(d, window):
-        agree += (shifted > lower) & (shifted < upper)
+    if native_kernels.use(native, d):
+        agree = native_kernels.count_between(_padded(d, window), lower, upper, window)
+    else:
+        agree = _counter(d, window)
+        for shifted in _neighbours(d, window):
+            agree += (shifted > lower) & (shifted < upper)
     return agree.to(torch.float32) / window_count(d.shape[2], d.shape[3], window, d.device)
 
 
-def disparity_scattering(disp_l: Tensor, window: int = 11) -> Tensor:
+def disparity_scattering(disp_l: Tensor, window: int = 11, native: bool | str = "auto"
+                         ) -> Tensor:
     """DS: ``-log(number of distinct d1 values in the window / in-image pixels of the window)``.
 
     Disparities are rounded to integers (negative ones to 0) before counting. Counting is by
@@ -295,6 +313,8 @@ def disparity_scattering(disp_l: Tensor, window: int = 11) -> Tensor:
     Args:
         disp_l: B x 1 x H x W.
         window: odd side of the window (the paper's 11).
+        native: whether CPU maps are counted by :mod:`revlight.native`'s C kernel (a window
+            sliding along each row, the same counts): "auto", true or false.
 
     Returns:
         B x 1 x H x W float32, <= 0 (0 when the window holds one value only).
@@ -303,13 +323,15 @@ def disparity_scattering(disp_l: Tensor, window: int = 11) -> Tensor:
     _check_window(window)
     height, width = disp_l.shape[2:]
     value = torch.round(disp_l).long().clamp_(min=0)
+    n = window_count(height, width, window, disp_l.device)
+    if native_kernels.use(native, disp_l):
+        return -torch.log(native_kernels.distinct(value, window).to(torch.float32) / n)
     words = int(value.max()) // _BITS + 1 if value.numel() else 1
     word, bit = torch.div(value, _BITS, rounding_mode="floor"), value % _BITS
     sets = torch.zeros((words, *disp_l.shape), dtype=torch.int64, device=disp_l.device)
     sets.scatter_(0, word.unsqueeze(0), torch.bitwise_left_shift(torch.ones_like(bit), bit)[None])
     sets = _or_window(_or_window(sets, 4, window), 3, window)
     distinct = _popcount(sets).sum(0).to(torch.float32)
-    n = window_count(height, width, window, disp_l.device)
     return -torch.log(distinct / n)
 
 

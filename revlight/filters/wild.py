@@ -92,9 +92,9 @@ class WILD:
         compile: whether ``apkr_mode="authors"`` compiles its window loop with
             ``torch.compile`` (true, false, or "auto": for images of at least 2**17 pixels).
             The same sums up to float rounding; see :func:`confidence.apkr_at_centre`.
-        native: whether APKR's scan and window sums (``apkr_mode="authors"``) run in
-            :mod:`revlight.native`'s C kernels on CPU tensors: "auto" (where they compile;
-            ``compile`` then plays no part), true or false.
+        native: whether DA, DS, MED and APKR's scan and window sums (``apkr_mode=
+            "authors"``) run in :mod:`revlight.native`'s C kernels on CPU tensors: "auto"
+            (where they compile; ``compile`` then plays no part), true or false.
     """
 
     def __init__(
@@ -182,12 +182,12 @@ class WILD:
         maps: dict[str, Tensor] = {}
         for name in self.measures:
             if name == "da":
-                maps[name] = confidence.disparity_agreement(disp, self.da_window)
+                maps[name] = confidence.disparity_agreement(disp, self.da_window, self.native)
             elif name == "ds":
-                maps[name] = confidence.disparity_scattering(disp, self.ds_window)
+                maps[name] = confidence.disparity_scattering(disp, self.ds_window, self.native)
             elif name == "med":
                 maps[name] = confidence.median_consistency(disp, self.med_window, self.tolerance,
-                                                           self.med_border)
+                                                           self.med_border, self.native)
             elif name == "apkr":
                 maps[name] = confidence.apkr(cost, disp, self.apkr_window, self.apkr_mode,
                                              self.compile, self.native)

@@ -49,7 +49,7 @@ class BlockMatcher(Matcher):
             the module docstring.
         grey: ``"opencv"``: census on the 8-bit grey levels of OpenCV's
             ``cvtColor(BGR2GRAY)``, as the program; ``"luma"``: on the float ITU-R 601 luma.
-        native: whether the ``"authors"`` volume, the self-matching and the
+        native: whether the census, the ``"authors"`` volume, the self-matching and the
             winner-take-all of CPU tensors run in :mod:`revlight.native`'s C kernels (the
             same numbers, several times faster): ``"auto"`` (where they compile), true or
             false.
@@ -86,7 +86,7 @@ class BlockMatcher(Matcher):
         """
         grey = opencv_grey(image) if self.grey == "opencv" else to_grey(image)
         return census_transform(grey, self.census_window, inclusive=True,
-                                zero_border=self.edges == "authors")
+                                zero_border=self.edges == "authors", native=self.native)
 
     def cost_volume(self, left: Tensor, right: Tensor) -> Tensor:
         """B x (max_disp+1) x H x W float32 box-summed census costs in [0, 1].

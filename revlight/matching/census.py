@@ -29,6 +29,8 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor
 
+from revlight import native as native_kernels
+
 #: ITU-R BT.601 luma weights of R, G, B.
 LUMA_601 = (0.299, 0.587, 0.114)
 
@@ -99,7 +101,8 @@ def census_bits(window: int) -> int:
 
 
 def census_transform(
-    grey: Tensor, window: int = 5, inclusive: bool = False, zero_border: bool = False
+    grey: Tensor, window: int = 5, inclusive: bool = False, zero_border: bool = False,
+    native: bool | str = False,
 ) -> Tensor:
     """Census codes of a grey image (bit order in the module docstring).
 
@@ -112,6 +115,8 @@ def census_transform(
         zero_border: code 0 for the pixels within ``window // 2`` of the image border, which
             the program leaves unset (its buffers start zeroed); by default the border is
             replicated and every pixel gets a code.
+        native: whether a CPU image is transformed by :mod:`revlight.native`'s C kernel
+            (the same codes): "auto", true or false (the default here; BM passes its own).
 
     Returns:
         B x 1 x H x W int32 codes.
@@ -121,6 +126,8 @@ def census_transform(
     if not grey.is_floating_point():
         grey = grey.float()
     bits = census_bits(window)
+    if grey.dtype == torch.float32 and native_kernels.use(native, grey):
+        return native_kernels.census(grey, window, inclusive, zero_border)
     r = window // 2
     height, width = grey.shape[-2:]
     padded = F.pad(grey, (r, r, r, r), mode="replicate")

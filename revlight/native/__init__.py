@@ -54,6 +54,10 @@ _SIGNATURES = {
     "rl_wta": (_P, _I, _I, _I, _I, _I, _P, _P, _P, _P),
     "rl_second_minimum_index": (_P, _P, _I, _I, _I, _I, _I, _P, _P),
     "rl_apkr_window_sums": (_P, _P, _P, _I, _I, _I, _I, _F, _I, _I, _P),
+    "rl_count_between": (_P, _P, _P, _I, _I, _I, _I, _I, _P),
+    "rl_median_counts": (_P, _P, _P, _I, _I, _I, _I, _I, _P, _P),
+    "rl_distinct": (_P, _I, _I, _I, _I, _I, _I, _P, _P),
+    "rl_census": (_P, _I, _I, _I, _I, _I, _I, _I, _P),
 }
 
 
@@ -179,12 +183,33 @@ def _split(total: int) -> list[tuple[int, int]]:
     return [(a, b) for a, b in zip(bounds[:-1], bounds[1:]) if b > a]
 
 
+_pool: ThreadPoolExecutor | None = None
+
+
+def _forget_pool() -> None:
+    """A forked child has none of its parent's threads: it starts its own pool."""
+    global _pool
+    _pool = None
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_forget_pool)
+
+
 def _parallel(job, parts: list) -> list:
-    """job(part) for every part, on threads when there are several."""
+    """job(part) for every part, on the pool's threads when there are several (the calling
+    thread takes the first part)."""
+    global _pool
     if len(parts) <= 1:
         return [job(part) for part in parts]
-    with ThreadPoolExecutor(max_workers=len(parts)) as pool:
-        return list(pool.map(job, parts))
+    with _lock:
+        if _pool is None or _pool._max_workers < len(parts) - 1:
+            _pool = ThreadPoolExecutor(max_workers=max(len(parts) - 1, 1),
+                                       thread_name_prefix="revlight-native")
+        pool = _pool
+    futures = [pool.submit(job, part) for part in parts[1:]]
+    first = job(parts[0])
+    return [first, *(future.result() for future in futures)]
 
 
 def _ptr(t: Tensor) -> int:
@@ -337,6 +362,113 @@ def apkr_window_sums(cost: Tensor, c1: Tensor, c2: Tensor, window: int, eps: flo
         def job(part, b=b):
             lib.rl_apkr_window_sums(_ptr(cost[b]), _ptr(c1[b]), _ptr(c2[b]), ncand, height,
                                     width, window, eps, part[0], part[1], _ptr(out[b]))
+
+        _parallel(job, _split(height))
+    return out
+
+
+def _maps(*maps: Tensor) -> list[Tensor]:
+    shape = maps[0].shape
+    for m in maps:
+        if m.dim() != 4 or m.shape[1] != 1 or m.shape != shape:
+            raise ValueError(f"maps must be B x 1 x H x W of one shape, got {tuple(m.shape)}")
+    return [m.to(torch.float32).contiguous() for m in maps]
+
+
+def count_between(padded: Tensor, lo: Tensor, hi: Tensor, window: int) -> Tensor:
+    """For each pixel, the values s of its window with ``lo < s < hi`` (DA's agreement).
+
+    Args:
+        padded: B x 1 x (H + window - 1) x (W + window - 1) float32, NaN where no pixel
+            counts.
+        lo, hi: B x 1 x H x W float32 bounds of each pixel.
+        window: odd window side.
+
+    Returns:
+        B x 1 x H x W int32.
+    """
+    lib = library()
+    lo, hi = _maps(lo, hi)
+    padded = padded.to(torch.float32).contiguous()
+    batch, _, height, width = lo.shape
+    out = torch.empty(lo.shape, dtype=torch.int32)
+    for b in range(batch):
+        def job(part, b=b):
+            lib.rl_count_between(_ptr(padded[b]), _ptr(lo[b]), _ptr(hi[b]), height, width,
+                                 window, part[0], part[1], _ptr(out[b]))
+
+        _parallel(job, _split(height))
+    return out
+
+
+def median_counts(padded: Tensor, upper: Tensor, lower: Tensor, window: int
+                  ) -> tuple[Tensor, Tensor]:
+    """For each pixel, the values s of its window with ``s <= upper`` and with ``s < lower``
+    (MED's two counts); ``padded`` as in :func:`count_between`.
+
+    Returns:
+        (at_most, below), B x 1 x H x W int32 each.
+    """
+    lib = library()
+    upper, lower = _maps(upper, lower)
+    padded = padded.to(torch.float32).contiguous()
+    batch, _, height, width = upper.shape
+    at_most = torch.empty(upper.shape, dtype=torch.int32)
+    below = torch.empty_like(at_most)
+    for b in range(batch):
+        def job(part, b=b):
+            lib.rl_median_counts(_ptr(padded[b]), _ptr(upper[b]), _ptr(lower[b]), height,
+                                 width, window, part[0], part[1], _ptr(at_most[b]),
+                                 _ptr(below[b]))
+
+        _parallel(job, _split(height))
+    return at_most, below
+
+
+def distinct(value: Tensor, window: int) -> Tensor:
+    """For each pixel, the number of distinct values among its window's in-image pixels.
+
+    Args:
+        value: B x 1 x H x W integers >= 0 (DS's rounded disparities).
+        window: odd window side.
+
+    Returns:
+        B x 1 x H x W int32.
+    """
+    lib = library()
+    value = value.to(torch.int64).contiguous()
+    if value.numel() and int(value.min()) < 0:
+        raise ValueError("distinct() counts values >= 0")
+    batch, _, height, width = value.shape
+    maxv = int(value.max()) if value.numel() else 0
+    out = torch.empty(value.shape, dtype=torch.int32)
+    for b in range(batch):
+        def job(part, b=b):
+            counts = torch.empty(maxv + 1, dtype=torch.int32)
+            lib.rl_distinct(_ptr(value[b]), height, width, window, maxv, part[0], part[1],
+                            _ptr(counts), _ptr(out[b]))
+
+        _parallel(job, _split(height))
+    return out
+
+
+def census(grey: Tensor, window: int, inclusive: bool, zero_border: bool) -> Tensor:
+    """:func:`revlight.matching.census.census_transform` of a B x 1 x H x W grey image.
+
+    Returns:
+        B x 1 x H x W int32 codes.
+    """
+    import torch.nn.functional as F
+
+    lib = library()
+    r = window // 2
+    padded = F.pad(grey.to(torch.float32), (r, r, r, r), mode="replicate").contiguous()
+    batch, _, height, width = grey.shape
+    out = torch.empty(grey.shape, dtype=torch.int32)
+    for b in range(batch):
+        def job(part, b=b):
+            lib.rl_census(_ptr(padded[b]), height, width, window, int(inclusive),
+                          int(zero_border), part[0], part[1], _ptr(out[b]))
 
         _parallel(job, _split(height))
     return out

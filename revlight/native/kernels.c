@@ -189,3 +189,104 @@ void rl_apkr_window_sums(const float *cost, const int64_t *c1, const int64_t *c2
         }
     }
 }
+
+/* DA's counts for rows y0..y1-1: the pixels s of each window with lo < s < hi (lo, hi: the
+ * centre's bounds, H x W), read off padded: (H + 2r) x (W + 2r), NaN outside the image
+ * (never counted). out: H x W int32. */
+void rl_count_between(const float *padded, const float *lo, const float *hi, int H, int W,
+                      int window, int y0, int y1, int32_t *out)
+{
+    const int PW = W + window - 1;
+    for (int y = y0; y < y1; y++) {
+        const float *l = lo + (int64_t)y * W, *h = hi + (int64_t)y * W;
+        int32_t *o = out + (int64_t)y * W;
+        for (int x = 0; x < W; x++) o[x] = 0;
+        for (int dy = 0; dy < window; dy++) {
+            for (int dx = 0; dx < window; dx++) {
+                const float *s = padded + (int64_t)(y + dy) * PW + dx;
+                for (int x = 0; x < W; x++) o[x] += (s[x] > l[x]) & (s[x] < h[x]);
+            }
+        }
+    }
+}
+
+/* MED's counts for rows y0..y1-1: the window pixels s with s <= upper (at_most) and with
+ * s < lower (below), read off padded as rl_count_between. */
+void rl_median_counts(const float *padded, const float *upper, const float *lower, int H,
+                      int W, int window, int y0, int y1, int32_t *at_most, int32_t *below)
+{
+    const int PW = W + window - 1;
+    for (int y = y0; y < y1; y++) {
+        const float *u = upper + (int64_t)y * W, *l = lower + (int64_t)y * W;
+        int32_t *a = at_most + (int64_t)y * W, *b = below + (int64_t)y * W;
+        for (int x = 0; x < W; x++) { a[x] = 0; b[x] = 0; }
+        for (int dy = 0; dy < window; dy++) {
+            for (int dx = 0; dx < window; dx++) {
+                const float *s = padded + (int64_t)(y + dy) * PW + dx;
+                for (int x = 0; x < W; x++) {
+                    a[x] += s[x] <= u[x];
+                    b[x] += s[x] < l[x];
+                }
+            }
+        }
+    }
+}
+
+/* DS's counts for rows y0..y1-1: the number of distinct values among each window's
+ * in-image pixels. value: H x W int64 in 0..maxv; counts: a maxv + 1 int32 buffer. The
+ * window slides along the row: one column enters and one leaves per pixel. */
+void rl_distinct(const int64_t *value, int H, int W, int window, int maxv, int y0, int y1,
+                 int32_t *counts, int32_t *out)
+{
+    const int r = window / 2;
+    for (int y = y0; y < y1; y++) {
+        int ya = y - r < 0 ? 0 : y - r, yb = y + r >= H ? H - 1 : y + r;
+        int distinct = 0;
+        for (int v = 0; v <= maxv; v++) counts[v] = 0;
+        for (int c = 0; c <= r && c < W; c++)
+            for (int yy = ya; yy <= yb; yy++)
+                if (counts[value[(int64_t)yy * W + c]]++ == 0) distinct++;
+        for (int x = 0; x < W; x++) {
+            out[(int64_t)y * W + x] = distinct;
+            int gone = x - r, come = x + r + 1;
+            if (gone >= 0)
+                for (int yy = ya; yy <= yb; yy++)
+                    if (--counts[value[(int64_t)yy * W + gone]] == 0) distinct--;
+            if (come < W)
+                for (int yy = ya; yy <= yb; yy++)
+                    if (counts[value[(int64_t)yy * W + come]]++ == 0) distinct++;
+        }
+    }
+}
+
+/* Census codes of rows y0..y1-1, as revlight.matching.census.census_transform: neighbour k
+ * of the window in raster order (the centre skipped) sets bit n - 1 - k when it is darker
+ * than the centre (inclusive: not brighter). padded: the grey image (H + 2r) x (W + 2r),
+ * its border replicated; zero_border: code 0 within r of the image border. */
+void rl_census(const float *padded, int H, int W, int window, int inclusive, int zero_border,
+               int y0, int y1, int32_t *out)
+{
+    const int r = window / 2, PW = W + 2 * r;
+    for (int y = y0; y < y1; y++) {
+        int32_t *o = out + (int64_t)y * W;
+        const float *c = padded + (int64_t)(y + r) * PW + r;
+        for (int x = 0; x < W; x++) o[x] = 0;
+        if (zero_border && (y < r || y >= H - r)) continue;
+        int bit = window * window - 2;
+        for (int dy = 0; dy < window; dy++) {
+            for (int dx = 0; dx < window; dx++) {
+                if (dy == r && dx == r) continue;
+                const float *n = padded + (int64_t)(y + dy) * PW + dx;
+                if (inclusive)
+                    for (int x = 0; x < W; x++) o[x] |= (int32_t)(n[x] <= c[x]) << bit;
+                else
+                    for (int x = 0; x < W; x++) o[x] |= (int32_t)(n[x] < c[x]) << bit;
+                bit--;
+            }
+        }
+        if (zero_border) {
+            for (int x = 0; x < r && x < W; x++) o[x] = 0;
+            for (int x = W - r > 0 ? W - r : 0; x < W; x++) o[x] = 0;
+        }
+    }
+}
