@@ -1,6 +1,7 @@
 """Time and score the traditional proxy generators side by side.
 
-Methods: bm, bm+wild (BM/W as the BMVC 2017 program computes it, the defaults), bm+wild-own
+Methods: bm, bm+wild (BM/W as the BMVC 2017 program computes it, the defaults), bm+wild-torch
+(the same without revlight.native's C kernels: ``native=false``, the torch code), bm+wild-own
 (BM/W with revlight's own variant of every option: ``edges=valid grey=luma`` and WILD's
 ``apkr_mode=own ties=all med_border=valid dsm_index=exact lrc_valid=true``), sgm, sgm+lrc
 (SGM/L) and OpenCV's StereoSGBM (raw and with the same left-right check), on two inputs:
@@ -34,6 +35,7 @@ WILD_OWN = {"name": "wild", "apkr_mode": "own", "ties": "all", "med_border": "va
 METHODS: dict[str, tuple[dict, dict | None]] = {
     "bm": ({"name": "bm"}, None),
     "bm+wild": ({"name": "bm"}, {"name": "wild"}),
+    "bm+wild-torch": ({"name": "bm", "native": False}, {"name": "wild", "native": False}),
     "bm+wild-own": ({"name": "bm", "edges": "valid", "grey": "luma"}, WILD_OWN),
     "sgm": ({"name": "sgm"}, None),
     "sgm+lrc": ({"name": "sgm"}, {"name": "lrc"}),
