@@ -214,3 +214,18 @@ def test_the_library_is_compiled_once_into_the_cache(fresh):
     native._library = None  # a new process: loads the cached file, compiles nothing
     assert native.library() is not None
     assert list(fresh.glob("*")) == built and built[0].stat().st_mtime_ns == stamp
+
+
+def test_the_configs_pass_native_through(tmp_path):
+    import revlight
+    from omegaconf import OmegaConf
+
+    cfg = revlight.compose(["matcher.native=false", "filter.native=false",
+                            f"output_dir={tmp_path}"])
+    built = {}
+    for kind in ("matcher", "filter"):
+        params = OmegaConf.to_container(cfg[kind], resolve=True)
+        built[kind] = revlight.build(kind, params.pop("name"), **params)
+        assert built[kind].native is False
+    default = revlight.compose([f"output_dir={tmp_path}"])
+    assert default.matcher.native == "auto" and default.filter.native == "auto"
