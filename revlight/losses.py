@@ -14,8 +14,8 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor
 
-__all__ = ["PhotoLoss", "ProxyLoss", "berhu", "edge_aware_smoothness", "photometric", "reconstruction_error", "ssim",
-           "warp_horizontal", "weighted_smooth_l1"]
+__all__ = ["PhotoLoss", "ProxyLoss", "berhu", "edge_aware_smoothness", "edge_aware_smoothness_raw",
+           "photometric", "reconstruction_error", "ssim", "warp_horizontal", "weighted_smooth_l1"]
 
 
 def _valid(target: Tensor) -> Tensor:
@@ -27,7 +27,12 @@ def _zero(pred: Tensor) -> Tensor:
     return pred.sum() * 0.0
 
 
-def berhu(pred: Tensor, target: Tensor, valid: Tensor | None = None, c_ratio: float = 0.2) -> Tensor:
+#: Where berHu's ``c`` takes its maximum error: every pixel (the authors' code) or the valid ones.
+BERHU_MAX = ("all", "valid")
+
+
+def berhu(pred: Tensor, target: Tensor, valid: Tensor | None = None, c_ratio: float = 0.2,
+          c_over: str = "valid") -> Tensor:
     """The reverse Huber loss over valid pixels, with ``c = c_ratio * max |error|`` over the batch.
 
     ``|e|`` where ``|e| <= c``, ``(e^2 + c^2) / (2c)`` beyond (Laina et al. 2016; the MCN proxy
@@ -36,16 +41,25 @@ def berhu(pred: Tensor, target: Tensor, valid: Tensor | None = None, c_ratio: fl
     Args:
         pred, target: B x 1 x H x W disparities.
         valid: bool mask of the pixels to count (default: where the target is valid).
+        c_over: ``"valid"``: the maximum is over the valid pixels' errors; ``"all"``: over the
+            whole batch, a pixel without a target counting as a target of 0 (its error is
+            ``|pred|``), as the authors' code computes it (its proxies are 0 there).
 
     Returns:
         Scalar: the mean over valid pixels, 0 when there are none.
     """
+    if c_over not in BERHU_MAX:
+        raise ValueError(f"c_over must be one of {', '.join(BERHU_MAX)}, got {c_over!r}")
     valid = _valid(target) if valid is None else valid & _valid(target)
     if not bool(valid.any()):
         return _zero(pred)
     err = (pred - target)[valid].abs()
     # c is a constant of the step (no gradient through the max), as in the original.
-    c = (c_ratio * err.max().detach()).clamp_min(1e-6)
+    if c_over == "all":
+        largest = (pred - torch.where(valid, target, 0.0)).abs().max().detach()
+    else:
+        largest = err.max().detach()
+    c = (c_ratio * largest).clamp_min(1e-6)
     quad = (err * err + c * c) / (2 * c)
     return torch.where(err <= c, err, quad).mean()
 
@@ -159,6 +173,25 @@ def edge_aware_smoothness(disparity: Tensor, image: Tensor) -> Tensor:
     dx_i = (image[..., :, 1:] - image[..., :, :-1]).abs().mean(1, keepdim=True)
     dy_i = (image[..., 1:, :] - image[..., :-1, :]).abs().mean(1, keepdim=True)
     return (dx_d * torch.exp(-dx_i)).mean() + (dy_d * torch.exp(-dy_i)).mean()
+
+
+def edge_aware_smoothness_raw(disparity: Tensor, image: Tensor) -> Tensor:
+    """The authors' MCN smoothness: ``mean |dx d * exp(-|dx I|) + dy d * exp(-|dy I|)|``.
+
+    On the disparities in pixels as they are (no normalisation), with monodepth's gradients
+    ``d(x) - d(x + 1)`` (0 in the last column and row) and image gradients averaged over
+    channels; the two weighted gradients are added before the absolute value, as the code
+    does.
+    """
+    def gx(t: Tensor) -> Tensor:
+        return F.pad(t[..., :, :-1] - t[..., :, 1:], (0, 1))
+
+    def gy(t: Tensor) -> Tensor:
+        return F.pad(t[..., :-1, :] - t[..., 1:, :], (0, 0, 0, 1))
+
+    wx = torch.exp(-gx(image).abs().mean(1, keepdim=True))
+    wy = torch.exp(-gy(image).abs().mean(1, keepdim=True))
+    return (gx(disparity) * wx + gy(disparity) * wy).abs().mean()
 
 
 class ProxyLoss:

@@ -106,3 +106,29 @@ def test_ssim_matches_windowed_statistics():
     xt, yt = torch.from_numpy(x).requires_grad_(), torch.from_numpy(y).requires_grad_()
     ssim(xt, yt).mean().backward()
     assert xt.grad.abs().sum() > 0 and yt.grad.abs().sum() > 0
+
+
+def test_berhu_c_over_every_pixel_as_the_authors_code():
+    from revlight.losses import berhu
+
+    pred = torch.tensor([[[[1.0, 2.0, 10.0, 3.0]]]])
+    target = torch.tensor([[[[2.0, 0.0, 0.0, 2.0]]]])  # two proxies, errors 1 and 1
+    # valid: c = 0.2 x 1, both errors beyond it: (1 + 0.04) / 0.4 each
+    assert berhu(pred, target).item() == pytest.approx(1.04 / 0.4)
+    # all: the largest error is the unlabelled pixel's prediction, 10: c = 2, both in the L1 part
+    assert berhu(pred, target, c_over="all").item() == pytest.approx(1.0)
+    with pytest.raises(ValueError, match="c_over must be one of all, valid"):
+        berhu(pred, target, c_over="some")
+
+
+def test_raw_smoothness_adds_the_weighted_gradients_before_the_absolute_value():
+    from revlight.losses import edge_aware_smoothness, edge_aware_smoothness_raw
+
+    image = torch.zeros(1, 3, 2, 2)  # flat: every weight is 1
+    d = torch.tensor([[[[0.0, 2.0], [2.0, 4.0]]]])
+    # dx: [-2, 0; -2, 0], dy: [-2, -2; 0, 0]: |sum| = [4, 2; 2, 0], mean 2
+    assert edge_aware_smoothness_raw(d, image).item() == pytest.approx(2.0)
+    # in pixels: doubling the disparities doubles it (the normalised form does not change)
+    assert edge_aware_smoothness_raw(2 * d, image).item() == pytest.approx(4.0)
+    assert edge_aware_smoothness(2 * d, image).item() == pytest.approx(
+        edge_aware_smoothness(d, image).item())

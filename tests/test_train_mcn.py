@@ -27,9 +27,10 @@ def data_overrides(root):
 def trained(tmp_path_factory):
     root = tmp_path_factory.mktemp("mcn")
     run(revlight.compose(["task=proxies", *data_overrides(root), "matcher.max_disp=48",
-                          f"output_dir={root / 'bmw'}"]))
+                          "task.right=true", f"output_dir={root / 'bmw'}"]))
     out = root / "mcn"
     overrides = ["task=train_mcn", *data_overrides(root), *TINY_NET, f"proxies={root / 'bmw' / 'proxies'}",
+                 f"task.proxies_right={root / 'bmw' / 'proxies_right'}",
                  "trainer.accelerator=cpu", "logger=none", "task.val_frames=2",
                  "task.checkpoint_every=2", f"output_dir={out}"]
     result = run(revlight.compose([*overrides, "trainer.max_steps=3"]))
@@ -76,6 +77,17 @@ def test_tasks_name_what_they_miss(trained, tmp_path):
     root, out, _, _ = trained
     with pytest.raises(DataError, match="proxies=DIR"):
         run(revlight.compose(["task=train_mcn", *data_overrides(root), f"output_dir={tmp_path}"]))
+    # the authors' right-view samples need the right view's proxies
+    with pytest.raises(DataError, match="task.proxies_right=DIR.*task.views=mirror"):
+        run(revlight.compose(["task=train_mcn", *data_overrides(root), f"output_dir={tmp_path}",
+                              f"proxies={root / 'bmw' / 'proxies'}"]))
+    with pytest.raises(DataError, match="right-view proxy folder not found"):
+        run(revlight.compose(["task=train_mcn", *data_overrides(root), f"output_dir={tmp_path}",
+                              f"proxies={root / 'bmw' / 'proxies'}",
+                              f"task.proxies_right={tmp_path / 'none'}"]))
+    with pytest.raises(ValueError, match="task.views must be one of authors, mirror, none"):
+        run(revlight.compose(["task=train_mcn", *data_overrides(root), f"output_dir={tmp_path}",
+                              f"proxies={root / 'bmw' / 'proxies'}", "task.views=flip"]))
     with pytest.raises(DataError, match="ckpt=PATH"):
         run(revlight.compose(["task=distill", *data_overrides(root), f"output_dir={tmp_path}",
                               f"proxies={root / 'bmw' / 'proxies'}"]))
@@ -132,3 +144,77 @@ def test_mcn_flip_rule_mirrors_a_quarter_without_swapping(tmp_path):
         else:
             assert torch.equal(s["left"], plain["left"])
     assert abs(mirrored - 100) < 5 * (400 * 0.25 * 0.75) ** 0.5
+
+
+def test_mcn_right_view_samples_take_the_right_image_and_its_proxies(trained):
+    """views=authors: a quarter of the samples are the right image, unmirrored, with the
+    right-view proxies; the other view, the right proxies and the left-view maps zeroed."""
+    from revlight.data.module import StereoDataModule
+
+    root, _, _, _ = trained
+    cfg = revlight.compose(data_overrides(root) + [f"output_dir={root / 'x'}"])
+    data = StereoDataModule(cfg.data, flip="right_view", flip_p=0.25, crop=None, colour_p=0.0,
+                            proxies=str(root / "bmw" / "proxies"),
+                            proxies_right=str(root / "bmw" / "proxies_right"))
+    data.setup("fit")
+    torch.manual_seed(0)
+    plain = data.train_set.dataset[0]
+    assert (plain["proxy_right"] > 0).any() and not torch.equal(plain["proxy_right"], plain["proxy"])
+    views = 0
+    for _ in range(400):
+        s = data.train_set[0]
+        assert s["meta"]["mirrored"] is False
+        if s["meta"]["right_view"]:
+            views += 1
+            assert torch.equal(s["left"], plain["right"])  # unmirrored right image
+            assert not s["right"].any() and not s["proxy_right"].any()
+            assert torch.equal(s["proxy"], plain["proxy_right"])
+            assert not s["gt"].any()  # the left view's ground truth does not fit
+        else:
+            assert torch.equal(s["left"], plain["left"]) and torch.equal(s["proxy"], plain["proxy"])
+            assert torch.equal(s["proxy_right"], plain["proxy_right"])
+    assert abs(views - 100) < 5 * (400 * 0.25 * 0.75) ** 0.5
+
+
+class _Exact(torch.nn.Module):
+    """A stand-in completion network that predicts given disparities for both heads."""
+
+    def __init__(self, left, right):
+        super().__init__()
+        self.left, self.right = left, right
+        self.dummy = torch.nn.Parameter(torch.zeros(()))
+
+    def forward_with_right(self, image, sparse):
+        return [self.left + self.dummy], [self.right + self.dummy]
+
+    def forward(self, image, sparse):
+        return [self.left + self.dummy]
+
+
+def test_a_right_view_sample_is_as_consistent_as_the_pair():
+    """With exact disparities as predictions and proxies, a right-view sample (reference: the
+    right image, other view: the left) gives losses as low as the pair's, and the warps turn
+    the other way: without the flag they are about twice as high."""
+    from revlight.completion.module import MCNModule
+    from revlight.data.synth import render_frame
+
+    f = render_frame(11, 64, 128)
+    left = torch.from_numpy(f["left"]).permute(2, 0, 1)[None]
+    right = torch.from_numpy(f["right"]).permute(2, 0, 1)[None]
+    d_left = torch.from_numpy(f["disp_occ"])[None, None]
+    d_right = torch.from_numpy(f["disp_right"])[None, None]
+    module = MCNModule({"name": "monoresmatch", "width": 0.25}, p=1.0, random_sampling=False)
+
+    def terms(reference, other, d_ref, d_other, right_view):
+        module.net = _Exact(d_ref, d_other)
+        batch = {"left": reference, "right": other, "proxy": d_ref, "proxy_right": d_other,
+                 "meta": {"mirrored": torch.tensor([False]),
+                          "right_view": torch.tensor([right_view])}}
+        return {k: float(v.detach()) for k, v in module.losses(batch).items()}
+
+    pair = terms(left, right, d_left, d_right, False)
+    view = terms(right, left, d_right, d_left, True)
+    wrong = terms(right, left, d_right, d_left, False)
+    assert pair["proxy"] == 0 and view["proxy"] == 0
+    assert view["photo"] < 1.1 * pair["photo"]
+    assert wrong["photo"] > 1.5 * view["photo"]

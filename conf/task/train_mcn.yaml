@@ -3,7 +3,9 @@
 name: train_mcn      # registered task
 p: 0.001             # probability of each proxy point being an input point per step (the paper: 1/1000)
 random_sampling: ${oc.select:consensus.random_sampling,true}  # R: false feeds all the proxies (MCN without R)
-flip_p: 0.25         # probability of mirroring a pair without swapping the views
+proxies_right: null  # right-view proxies (<id>.png; task=proxies task.right=true), needed by views=authors (the pipeline sets it)
+views: authors       # training views: authors (the code: with p flip_p the right image is the reference, with the right-view proxies), mirror (the paper's text: the pair mirrored without swapping), none
+flip_p: 0.25         # probability of a right-view sample (views=authors) or of a mirrored pair (views=mirror)
 batch_size: null     # training batch (null: data.loader.batch_size)
 crop: null           # training crop [height, width], multiples of 64 (null: data.loader.crop)
 lr: 1.0e-4           # Adam's learning rate (the authors' code)
@@ -11,6 +13,9 @@ lr_milestones: [0.6, 0.8]  # the rate is multiplied by lr_factor at these shares
 lr_factor: 0.5       # halved at each milestone
 photo_weight: 1.0    # weight of image reconstruction (0: proxies only)
 smooth_weight: 0.01  # weight of edge-aware smoothness
+smoothness: raw      # raw: |dx d w_x + dy d w_y| of the disparities in pixels (the code); normalised: monodepth2's, of d / mean(d), terms apart
+berhu_max: all       # berHu's c = 0.2 x the largest error over: all pixels, those without proxies counting their prediction (the code); valid: the proxy pixels only
+right_proxy: true    # berHu of the right head against the right-view proxies (the code); false: the right head learns from images only
 val_frames: 8        # training frames whose MCN accuracy is validated against ground truth (0: none)
 val_p: ${oc.select:consensus.p,0.05}  # input-point probability of the validation inference
 checkpoint_every: 100  # steps between checkpoints (checkpoints/last.ckpt)

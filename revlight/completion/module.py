@@ -4,11 +4,21 @@ Each step draws the input points D'' from the proxies D' (each kept with probabi
 without random sampling all of D' is the input) and supervises every output scale with all
 of D', as the paper does. The losses follow the authors' code, all scales weight 1:
 
-- proxy: berHu over the valid D' pixels, ``c = 0.2 max |error|`` over the batch;
+- proxy: berHu over the valid D' pixels, ``c = 0.2 max |error|`` over the whole batch, a
+  pixel without a proxy counting with its prediction as error (``berhu_max="all"``, the
+  code; ``"valid"``: over the proxy pixels only); for networks that predict the right view's
+  disparity too (``forward_with_right``), berHu of the right head against the right-view
+  proxies ``proxy_right`` when the batch has them (``right_proxy``, the code);
 - image reconstruction (``photo_weight``): ``0.85 (1 - SSIM) / 2 + 0.15 L1`` of the left image
-  from the right one warped by the left disparity and, for networks that predict the right
-  view's disparity too (``forward_with_right``), of the right image from the left one;
-- edge-aware smoothness of the mean-normalised disparity (``smooth_weight``, 0.01).
+  from the right one warped by the left disparity and of the right image from the left one
+  warped by the right head's;
+- edge-aware smoothness (``smooth_weight``, 0.01) of the disparities in pixels as they are,
+  ``|dx d w_x + dy d w_y|`` (``smoothness="raw"``, the code's), or of the mean-normalised
+  disparities with the two terms apart (``"normalised"``, monodepth2's).
+
+Samples whose reference is a right image (``meta["right_view"]``, the authors' right-view
+samples; see :mod:`revlight.data.augment`) and mirrored pairs match their other view at
+x + d: the warps turn the other way.
 
 Adam (``lr`` 1e-4 as in the code) with the rate multiplied by ``lr_factor`` (0.5: halved) at
 each of ``lr_milestones``, fractions of the run's total steps (the code halves at chosen
@@ -26,11 +36,19 @@ import torch
 from torch import Tensor
 
 from revlight.consensus import pad_to_multiple, sample_points
-from revlight.losses import berhu, edge_aware_smoothness, photometric
+from revlight.losses import (
+    BERHU_MAX,
+    berhu,
+    edge_aware_smoothness,
+    edge_aware_smoothness_raw,
+    photometric,
+)
 from revlight.registry import build_from_config
 
 #: Validation metrics logged (region / metric).
 VAL_KEYS = ("d1", "epe", "bad1", "density")
+#: Forms of the smoothness term: the authors' code's, or monodepth2's normalised one.
+SMOOTHNESS = {"raw": edge_aware_smoothness_raw, "normalised": edge_aware_smoothness}
 
 
 class MCNModule(L.LightningModule):
@@ -44,6 +62,10 @@ class MCNModule(L.LightningModule):
         lr, lr_milestones, lr_factor: Adam's rate and its step schedule.
         photo_weight, smooth_weight: weights of reconstruction and smoothness.
         berhu_c: berHu's ``c`` as a share of the batch's largest error.
+        berhu_max: where that largest error is taken: ``"all"`` pixels (the code) or the
+            ``"valid"`` proxy pixels.
+        smoothness: ``"raw"`` (the code's) or ``"normalised"`` (see the module docstring).
+        right_proxy: berHu of the right head against ``proxy_right`` (the code).
         val_p: input-point probability of the validation inference.
         multiple: validation frames are padded to a multiple of this.
     """
@@ -59,12 +81,20 @@ class MCNModule(L.LightningModule):
         photo_weight: float = 1.0,
         smooth_weight: float = 0.01,
         berhu_c: float = 0.2,
+        berhu_max: str = "all",
+        smoothness: str = "raw",
+        right_proxy: bool = True,
         val_p: float = 0.05,
         multiple: int = 64,
     ) -> None:
         super().__init__()
         if not 0.0 < p <= 1.0:
             raise ValueError(f"p must be in (0, 1], got {p}")
+        if berhu_max not in BERHU_MAX:
+            raise ValueError(f"berhu_max must be one of {', '.join(BERHU_MAX)}, got {berhu_max!r}")
+        if smoothness not in SMOOTHNESS:
+            raise ValueError(f"smoothness must be one of {', '.join(SMOOTHNESS)}, got "
+                             f"{smoothness!r}")
         self.save_hyperparameters()
         self.net = build_from_config("completion", dict(completion))
         from revlight.metrics import RegionMetrics
@@ -83,29 +113,42 @@ class MCNModule(L.LightningModule):
         hp = self.hparams
         left, right, proxy = batch["left"], batch["right"], batch["proxy"]
         sparse = self.inputs(proxy)
-        with_right = hp.photo_weight > 0 and hasattr(self.net, "forward_with_right")
+        proxy_right = batch.get("proxy_right") if hp.get("right_proxy", True) else None
+        with_right = (hp.photo_weight > 0 or proxy_right is not None) and hasattr(
+            self.net, "forward_with_right")
         if with_right:
             outputs, outputs_right = self.net.forward_with_right(left, sparse)
         else:
             outputs, outputs_right = self.net(left, sparse), []
-        mirrored = batch["meta"].get("mirrored") if isinstance(batch.get("meta"), dict) else None
-        if mirrored is None:
-            mirrored = torch.zeros(left.shape[0], dtype=torch.bool)
-        mirrored = torch.as_tensor(mirrored, device=left.device).bool()
-        # left x matches right x - d, or x + d in a mirrored pair
-        sign = torch.where(mirrored, 1.0, -1.0).to(left)
-        proxy_loss = sum(berhu(o, proxy, c_ratio=hp.berhu_c) for o in outputs)
+        # left x matches right x - d; x + d in a mirrored pair or a right-view sample
+        other_side = self._flag(batch, "mirrored", left) ^ self._flag(batch, "right_view", left)
+        sign = torch.where(other_side, 1.0, -1.0).to(left)
+        c_over = hp.get("berhu_max", "valid")
+        proxy_loss = sum(berhu(o, proxy, c_ratio=hp.berhu_c, c_over=c_over) for o in outputs)
+        if proxy_right is not None:
+            proxy_loss = proxy_loss + sum(berhu(o, proxy_right, c_ratio=hp.berhu_c,
+                                                c_over=c_over) for o in outputs_right)
         zero = proxy_loss * 0.0
         photo = smooth = zero
         if hp.photo_weight > 0:
             photo = sum(photometric(left, right, o, sign) for o in outputs)
             photo = photo + sum(photometric(right, left, o, -sign) for o in outputs_right)
         if hp.smooth_weight > 0:
-            smooth = sum(edge_aware_smoothness(o, left) for o in outputs)
-            smooth = smooth + sum(edge_aware_smoothness(o, right) for o in outputs_right)
+            smoothness = SMOOTHNESS[hp.get("smoothness", "normalised")]
+            smooth = sum(smoothness(o, left) for o in outputs)
+            smooth = smooth + sum(smoothness(o, right) for o in outputs_right)
         loss = proxy_loss + hp.photo_weight * photo + hp.smooth_weight * smooth
         return {"loss": loss, "proxy": proxy_loss, "photo": photo, "smooth": smooth,
                 "points": (sparse > 0).float().mean()}
+
+    @staticmethod
+    def _flag(batch: dict[str, Any], key: str, like: Tensor) -> Tensor:
+        """A per-sample bool of ``batch["meta"][key]`` (False where absent)."""
+        meta = batch.get("meta")
+        value = meta.get(key) if isinstance(meta, dict) else None
+        if value is None:
+            return torch.zeros(like.shape[0], dtype=torch.bool, device=like.device)
+        return torch.as_tensor(value, device=like.device).bool().view(-1)
 
     def training_step(self, batch: dict[str, Any], batch_idx: int) -> Tensor:
         terms = self.losses(batch)

@@ -1,6 +1,6 @@
 """Training-time augmentation of samples in the batch contract: crops, colour, flips.
 
-The two flip rules of the paper:
+The flip rules (the two of the paper, and the authors' MCN sampling):
 
 - ``mono`` (training the completion network): the pair is mirrored horizontally *without*
   swapping the views, so occlusions appear on both sides of objects; every map is mirrored.
@@ -10,8 +10,16 @@ The two flip rules of the paper:
   only when each of its left-view labels has a right-view counterpart; ground truth, object
   maps and LiDAR (left view only) are emptied in flipped samples.
 
+- ``right_view`` (training the completion network as the authors' code does): the right image
+  becomes the reference, unmirrored, with the right-view proxies (``proxy`` <-
+  ``proxy_right``); the other view and the right-view proxies are zeroed (the code's
+  "occlusion handler", which replaces its flip-and-swap, so that never takes effect), and
+  left-view-only maps are emptied. A sample without ``proxy_right`` cannot take it.
+
 With a flip rule, ``meta["mirrored"]`` says whether a sample was mirrored without a swap (a
 ``mono`` flip): its right camera then sits on the left, and left x matches right x + d.
+``meta["right_view"]`` says whether a sample is a ``right_view`` one: its reference is a
+right image, whose matches in the other view lie at x + d too.
 """
 
 from __future__ import annotations
@@ -24,7 +32,7 @@ from torch import Tensor
 
 from revlight.data.batch import DISPARITY_KEYS, IMAGE_KEYS, MASK_KEYS
 
-FLIP_RULES = ("none", "mono", "stereo")
+FLIP_RULES = ("none", "mono", "stereo", "right_view")
 #: Left-view labels and their right-view counterparts for the stereo flip.
 RIGHT_OF = {"proxy": "proxy_right"}
 
@@ -69,10 +77,13 @@ class Augment:
         if self.flip != "none":
             flipped = self._uniform(0, 1).item() < self.flip_p
             if flipped:
-                sample = flip_mono(sample) if self.flip == "mono" else flip_stereo(sample)
+                rule = {"mono": flip_mono, "stereo": flip_stereo, "right_view": right_view}
+                sample = rule[self.flip](sample)
             # A mirrored pair that keeps its views has the right camera on the left: its
             # matches lie at x + d, which image-reconstruction losses must know.
             sample["meta"] = {**sample["meta"], "mirrored": flipped and self.flip == "mono"}
+            if self.flip == "right_view":
+                sample["meta"]["right_view"] = flipped
         if self.colour_p > 0 and self._uniform(0, 1).item() < self.colour_p:
             sample = self.colour(sample)
         return sample
@@ -129,4 +140,26 @@ def flip_stereo(sample: dict[str, Any]) -> dict[str, Any]:
     for key in (*DISPARITY_KEYS, *MASK_KEYS):
         if key in sample and key not in RIGHT_OF and key not in RIGHT_OF.values():
             out[key] = torch.zeros_like(sample[key])  # left-view only: no right-view twin
+    return out
+
+
+def right_view(sample: dict[str, Any]) -> dict[str, Any]:
+    """The right image as the reference with its right-view proxies (the ``right_view`` rule).
+
+    Raises:
+        ValueError: the sample has proxies but no right-view ones (naming the sample).
+    """
+    if "proxy" in sample and "proxy_right" not in sample:
+        raise ValueError(
+            f"sample {sample['meta']['id']!r} has no right-view proxies for a right-view "
+            "training sample: give proxies_right=DIR (task=proxies task.right=true writes them)"
+        )
+    out = dict(sample)
+    out["left"], out["right"] = sample["right"], torch.zeros_like(sample["right"])
+    if "proxy" in sample:
+        out["proxy"] = sample["proxy_right"]
+        out["proxy_right"] = torch.zeros_like(sample["proxy_right"])
+    for key in (*DISPARITY_KEYS, *MASK_KEYS):
+        if key in sample and key not in ("proxy", "proxy_right"):
+            out[key] = torch.zeros_like(sample[key])  # left-view only
     return out

@@ -127,9 +127,16 @@ def pipeline(cfg: Any) -> dict[str, Any]:
     keys: dict[str, str] = {}
     folders: dict[str, Path] = {}
     results: dict[str, Any] = {}
+    right_views = "train_mcn" in stages and str(OmegaConf.select(stage_config(
+        cfg, "train_mcn", all_settings.get("train_mcn") or {}), "task.views",
+        default="mirror")) == "authors"
     for stage in stages:
         scfg = stage_config(cfg, stage, all_settings.get(stage) or {})
         upstream: dict[str, str] = {}
+        if stage == "proxies" and right_views:
+            scfg.task.right = True  # the MCN's right-view samples learn from them
+        if stage == "train_mcn" and right_views:
+            scfg.task.proxies_right = str(_folder(folders, "proxies", stage) / "proxies_right")
         if stage in ("train_mcn", "distill") or (stage == "train_stereo" and supervision in ("consensus", "proxies")):
             upstream["proxies"] = _need(keys, "proxies", stage)
             scfg.proxies = str(folders["proxies"] / "proxies")
@@ -198,6 +205,13 @@ def _locked(path: Path) -> Iterator[None]:
             yield
         finally:
             fcntl.flock(handle, fcntl.LOCK_UN)
+
+
+def _folder(folders: dict[str, Path], stage: str, by: str) -> Path:
+    if stage not in folders:
+        raise ValueError(f"pipeline stage '{by}' needs the '{stage}' stage before it; add it to "
+                         f"task.stages")
+    return folders[stage]
 
 
 def _need(keys: dict[str, str], stage: str, by: str) -> str:

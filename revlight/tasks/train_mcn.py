@@ -1,11 +1,19 @@
 """``task=train_mcn``: train the completion network on the sparse proxies of a dataset.
 
 Reads ``data`` (the training split: MCN labels the very images it is trained on),
-``proxies=DIR`` (the sparse D', e.g. ``task=proxies``' output), ``completion`` and the
-``task`` settings; writes ``output_dir/checkpoints/last.ckpt`` (every ``checkpoint_every``
-steps and at the end) and resumes from it. Pairs are mirrored with probability ``flip_p``
-without swapping the views; when the split has ground truth, the first ``val_frames`` frames
-measure the MCN's single-inference accuracy at each validation.
+``proxies=DIR`` (the sparse D', e.g. ``task=proxies``' output), ``task.proxies_right=DIR``
+(the right view's, ``task=proxies task.right=true``), ``completion`` and the ``task``
+settings; writes ``output_dir/checkpoints/last.ckpt`` (every ``checkpoint_every`` steps and at
+the end) and resumes from it. When the split has ground truth, the first ``val_frames``
+frames measure the MCN's single-inference accuracy at each validation.
+
+Training views (``task.views``), each drawn with probability ``flip_p`` (0.25):
+
+- ``authors`` (the default, the authors' code): the right image, unmirrored, is the reference
+  with the right-view proxies (its other view zeroed); the other samples are the pair as it
+  is, the right head learning from the right-view proxies. Needs ``task.proxies_right``.
+- ``mirror`` (the paper's text): the pair mirrored without swapping the views.
+- ``none``: the pairs as they are.
 """
 
 from __future__ import annotations
@@ -42,6 +50,10 @@ def _check_crop(crop: Any, multiple: int) -> None:
                          f"set task.crop=[h,w]")
 
 
+#: ``task.views`` and the flip rule of :mod:`revlight.data.augment` each one uses.
+VIEWS = {"authors": "right_view", "mirror": "mono", "none": "none"}
+
+
 def train_mcn(cfg: Any) -> dict[str, Any]:
     """The task: fit the ``completion`` network on ``proxies`` over ``data``."""
     import lightning as L
@@ -53,17 +65,32 @@ def train_mcn(cfg: Any) -> dict[str, Any]:
     if cfg.get("completion") is None:
         raise ValueError("task=train_mcn needs a completion network (completion=monoresmatch)")
     t = cfg.task
+    views = str(t.get("views", "mirror"))
+    if views not in VIEWS:
+        raise ValueError(f"task.views must be one of {', '.join(VIEWS)}, got {views!r}")
+    proxies_right = t.get("proxies_right")
+    if proxies_right is not None:
+        if not Path(proxies_right).is_dir():
+            raise DataError(Path(proxies_right), "right-view proxy folder not found (run "
+                                                 "task=proxies task.right=true first)")
+        proxies_right = str(proxies_right)
+    elif views == "authors":
+        raise DataError(Path(str(proxies)), "task.views=authors trains on right-view samples "
+                        "and needs their proxies: set task.proxies_right=DIR (task=proxies "
+                        "task.right=true writes proxies_right/), or task.views=mirror")
     L.seed_everything(int(cfg.seed), workers=True, verbose=False)
     module = MCNModule(
         completion=OmegaConf.to_container(cfg.completion, resolve=True),
         p=float(t.p), random_sampling=bool(t.random_sampling), lr=float(t.lr),
         lr_milestones=tuple(float(m) for m in t.lr_milestones), lr_factor=float(t.lr_factor),
         photo_weight=float(t.photo_weight), smooth_weight=float(t.smooth_weight),
-        val_p=float(t.val_p),
+        berhu_max=str(t.get("berhu_max", "all")), smoothness=str(t.get("smoothness", "raw")),
+        right_proxy=bool(t.get("right_proxy", True)), val_p=float(t.val_p),
     )
     crop = t.crop if t.crop is not None else (cfg.data.get("loader") or {}).get("crop")
     _check_crop(crop, module.hparams.multiple)
-    data = StereoDataModule(cfg.data, flip="mono", proxies=str(proxies), flip_p=float(t.flip_p),
+    data = StereoDataModule(cfg.data, flip=VIEWS[views], proxies=str(proxies),
+                            proxies_right=proxies_right, flip_p=float(t.flip_p),
                             batch_size=t.batch_size, crop=crop, num_workers=t.num_workers)
     data.setup("fit")
     val = []
