@@ -50,6 +50,9 @@ def main() -> None:
     parser.add_argument("--data-option", action="append", default=[], metavar="KEY=VALUE",
                         help="a data override for every stage, e.g. data.textures=rich "
                              "(repeatable)")
+    parser.add_argument("--mcn-option", action="append", default=[], metavar="KEY=VALUE",
+                        help="an override of the MCN training, e.g. task.views=mirror "
+                             "(repeatable)")
     parser.add_argument("--out", default="outputs/table1")
     args = parser.parse_args()
     out = Path(args.out)
@@ -66,18 +69,23 @@ def main() -> None:
         print(f"[{name}: {times[name]:.0f} s]", flush=True)
         return result
 
-    rows["BM/W"] = stage("BM/W", ["task=proxies", *data, f"output_dir={out / 'bmw'}"])
+    # Right-view proxies too: the MCN's right-view samples and right head learn from them.
+    rows["BM/W"] = stage("BM/W", ["task=proxies", *data, "task.right=true",
+                                  f"output_dir={out / 'bmw'}"])
     rows["SGM/L"] = stage("SGM/L", ["task=proxies", *data, "matcher=sgm", "filter=lrc",
                                     f"output_dir={out / 'sgml'}"])
     proxies = f"proxies={out / 'bmw' / 'proxies'}"
-    train_data, train_proxies = data, proxies
+    train_data, train_folder = data, out / "bmw"
     more_frames = args.train_frames is not None and args.train_frames != args.frames
     if more_frames:
         train_data = [f"data.limit={args.train_frames}", *dataset]
-        stage("BM/W (MCN training)", ["task=proxies", *train_data, f"output_dir={out / 'bmw_train'}"])
-        train_proxies = f"proxies={out / 'bmw_train' / 'proxies'}"
-    train = ["task=train_mcn", *train_data, *net, train_proxies, "logger=none", f"trainer.max_steps={args.steps}",
-             "trainer.max_epochs=-1", f"task.lr={args.lr}", f"task.p={args.p}", "task.val_frames=0"]
+        stage("BM/W (MCN training)", ["task=proxies", *train_data, "task.right=true",
+                                      f"output_dir={out / 'bmw_train'}"])
+        train_folder = out / "bmw_train"
+    train = ["task=train_mcn", *train_data, *net, f"proxies={train_folder / 'proxies'}",
+             f"task.proxies_right={train_folder / 'proxies_right'}", "logger=none",
+             f"trainer.max_steps={args.steps}", "trainer.max_epochs=-1", f"task.lr={args.lr}",
+             f"task.p={args.p}", "task.val_frames=0", *args.mcn_option]
     wanted = args.rows.split(",")
     if any(r != "plain" for r in wanted):
         stage("train MCN (R)", [*train, "consensus.random_sampling=true", f"output_dir={out / 'mcn_r'}"])
@@ -91,8 +99,9 @@ def main() -> None:
                                   f"consensus={row}", *n, f"output_dir={out / ('distill_' + row)}"])
 
     learnt = f" (trained on {args.train_frames})" if more_frames else ""
+    options = f"; {' '.join(args.mcn_option)}" if args.mcn_option else ""
     print(f"\n{args.frames} synthetic training frames; MCN{learnt}: monoResMatch width {args.net_width}, "
-          f"{args.steps} steps, lr {args.lr}, training p {args.p}; consensus n = {args.n}\n")
+          f"{args.steps} steps, lr {args.lr}, training p {args.p}{options}; consensus n = {args.n}\n")
     cols = ("density", "d1", "epe", "bad1")
     print("| proxies | " + " | ".join(f"{c} Noc" for c in cols) + " | D1 All | seconds |")
     print("|:--|" + "--:|" * (len(cols) + 2))
