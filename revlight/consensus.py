@@ -4,8 +4,12 @@ For one frame the completion network runs ``n`` times, each inference with
 
 - R (``random_sampling``): its own random subset D''_i of the sparse proxies D' (each point
   kept with probability ``p``); without R every inference gets all of D';
-- A (``augment``): its own colour change of the image and, with probability ``flip_p``, a
-  horizontal flip of image and input points, the output flipped back;
+- A (``augment``): a colour change of the image and, with probability ``flip_p``, a
+  horizontal flip of image and input points, the output flipped back; the colour change,
+  made with probability ``colour_p``, is drawn once per frame and shared by its ``n``
+  inferences (``colour="frame"`` with ``colour_p=1``: the authors' code, whose test loader
+  changes every frame's colours once) or drawn for each inference (``colour="inference"``
+  with ``colour_p=0.5``: the paper's description);
 
 and the per-pixel mean and population variance of the ``n`` predictions are accumulated on
 the fly (a batch of inferences at a time, nothing per hypothesis kept). C: the proxy is the
@@ -112,6 +116,10 @@ def pad_to_multiple(image: Tensor, sparse: Tensor, multiple: int) -> tuple[Tenso
     return image, sparse, (h, w)
 
 
+#: How A's colour changes are drawn: once per frame (the code) or per inference (the paper).
+COLOUR_DRAWS = ("frame", "inference")
+
+
 @dataclass
 class Consensus:
     """The consensus of ``n`` MCN inferences per frame (see the module docstring).
@@ -125,7 +133,10 @@ class Consensus:
         flip_p: probability of a flip of one inference under A.
         balanced_flip: under A, mirror exactly every other inference instead of drawing
             each flip (the authors' code: 25 draws on the image and 25 on its mirror).
-        colour_p: probability of a colour change of one inference under A.
+        colour_p: probability of a colour change under A (of the frame, or of each
+            inference).
+        colour: ``"frame"``: one colour change per frame, applied to all its inferences (the
+            code); ``"inference"``: one per inference.
         batch: inferences run together (memory grows with it).
         multiple: inputs are padded to a multiple of this (the network's need).
     """
@@ -137,11 +148,15 @@ class Consensus:
     augment: bool = True
     flip_p: float = 0.5
     balanced_flip: bool = False
-    colour_p: float = 0.5
+    colour_p: float = 1.0
+    colour: str = "frame"
     batch: int = 10
     multiple: int = 64
 
     def __post_init__(self) -> None:
+        if self.colour not in COLOUR_DRAWS:
+            raise ValueError(f"colour must be one of {', '.join(COLOUR_DRAWS)}, got "
+                             f"{self.colour!r}")
         if self.n < 1 or self.batch < 1:
             raise ValueError(f"n and batch must be at least 1, got n={self.n}, batch={self.batch}")
         if self.gamma is not None and not self.gamma > 0:
@@ -166,6 +181,8 @@ class Consensus:
         """
         if image.shape[0] != 1 or proxy.shape[0] != 1:
             raise ValueError(f"one frame at a time, got batches of {image.shape[0]} and {proxy.shape[0]}")
+        if self.augment and self.colour == "frame":  # one change for all the inferences
+            image = colour_jitter(image, self.colour_p, generator=generator)
         image, proxy, (h, w) = pad_to_multiple(image, proxy, self.multiple)
         stats = StreamingMoments()
         done = 0
@@ -177,7 +194,8 @@ class Consensus:
                 points = sample_points(points, self.p, generator)
             flips = torch.zeros(k, dtype=torch.bool, device=image.device)
             if self.augment:
-                images = colour_jitter(images, self.colour_p, generator=generator)
+                if self.colour == "inference":
+                    images = colour_jitter(images, self.colour_p, generator=generator)
                 if self.balanced_flip:
                     flips = (torch.arange(done, done + k, device=image.device) % 2) == 1
                 else:

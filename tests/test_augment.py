@@ -101,3 +101,26 @@ def test_datamodule_loaders(tmp_path):
     assert val["left"].shape == (1, 3, 16, 24) and "proxy" not in val
     module.setup("test")
     assert len(module.test_dataloader()) == 4
+
+
+def test_a_flipped_and_swapped_pair_with_its_right_proxies_is_as_consistent_as_the_pair():
+    """The stereo rule on a synthetic frame with exact disparities as proxies: the new left
+    view is reconstructed from the new right one by its proxies as well as the pair's left
+    view is by its own, while the mirrored pair with unswapped labels is not."""
+    from revlight.data.synth import render_frame
+    from revlight.losses import photometric
+
+    f = render_frame(11, 64, 128)
+    sample = {"left": torch.from_numpy(f["left"]).permute(2, 0, 1),
+              "right": torch.from_numpy(f["right"]).permute(2, 0, 1),
+              "proxy": torch.from_numpy(f["disp_occ"])[None],
+              "proxy_right": torch.from_numpy(f["disp_right"])[None], "meta": {"id": "f"}}
+
+    def error(s):
+        return float(photometric(s["left"][None], s["right"][None], s["proxy"][None], -1.0))
+
+    swapped = flip_stereo(sample)
+    assert torch.equal(swapped["proxy"], sample["proxy_right"].flip(-1))
+    unswapped = flip_mono(sample)  # mirrored, labels of the wrong view
+    assert error(swapped) < 1.2 * error(sample)
+    assert error(unswapped) > 1.5 * error(swapped)

@@ -142,3 +142,27 @@ def test_every_table1_configuration_builds_and_runs(option):
     out, variance = consensus(net, torch.rand(1, 3, 64, 64), proxy)
     assert out.shape == variance.shape == (1, 1, 64, 64)
     assert torch.isfinite(out).all() and (variance >= 0).all()
+
+
+def test_colour_change_once_per_frame_or_per_inference():
+    """colour=frame (the code): one change shared by all inferences, so a model that reads
+    the colours agrees with itself; colour=inference: each draws its own; colour_p=0: none."""
+    image = torch.rand(1, 3, 8, 16, generator=torch.Generator().manual_seed(1)) * 0.5 + 0.25
+    proxy = torch.zeros(1, 1, 8, 16)
+
+    def red(images, points):
+        return [images[:, :1] * 10]
+
+    common = dict(n=6, gamma=None, random_sampling=False, augment=True, flip_p=0.0, batch=4,
+                  multiple=8)
+    g = torch.Generator().manual_seed(2)
+    mean, variance = Consensus(colour="frame", **common).moments(red, image, proxy, g)
+    assert float(variance.max()) < 1e-9
+    assert not torch.allclose(mean, image[:, :1] * 10)  # the colours did change
+    g = torch.Generator().manual_seed(2)
+    _, variance = Consensus(colour="inference", colour_p=1.0, **common).moments(red, image, proxy, g)
+    assert float(variance.mean()) > 1e-4
+    mean, _ = Consensus(colour="frame", colour_p=0.0, **common).moments(red, image, proxy, g)
+    assert torch.allclose(mean, image[:, :1] * 10)
+    with pytest.raises(ValueError, match="colour must be one of frame, inference"):
+        Consensus(colour="pixel")

@@ -69,6 +69,22 @@ def test_rerun_reuses_and_a_change_reruns_only_what_depends_on_it(tmp_path):
     assert longer["stages"]["train_stereo"] != first["stages"]["train_stereo"]
 
 
+def test_the_pipeline_wires_the_right_view_labels_as_the_authors_train(tmp_path):
+    """Right-view proxies for the MCN's right-view samples, right-view consensus distilled
+    from them, and the stereo network flipping and swapping on it."""
+    out = tmp_path / "out"
+    result = run(revlight.compose(["+experiment=stereodepth_mcn_bmw", *fast(tmp_path / "synth", out)]))
+    folders = {s: Path(d) for s, d in result["stages"].items()}
+    config = {s: json.loads((d / "stage.json").read_text())["config"] for s, d in folders.items()}
+    assert config["proxies"]["task"]["right"] is True
+    assert len(list((folders["proxies"] / "proxies_right").glob("*.png"))) == 2
+    assert config["train_mcn"]["task"]["views"] == "authors"
+    assert config["train_mcn"]["task"]["proxies_right"] == str(folders["proxies"] / "proxies_right")
+    assert config["distill"]["task"]["right"] is True
+    assert len(list((folders["distill"] / "consensus_right").glob("*.png"))) == 2
+    assert config["train_stereo"]["task"]["proxies_right"] == str(folders["distill"] / "consensus_right")
+
+
 def test_experiments_sharing_a_cache_dir_share_their_common_stages(tmp_path):
     cache = tmp_path / "stages"
 

@@ -218,3 +218,36 @@ def test_a_right_view_sample_is_as_consistent_as_the_pair():
     assert pair["proxy"] == 0 and view["proxy"] == 0
     assert view["photo"] < 1.1 * pair["photo"]
     assert wrong["photo"] > 1.5 * view["photo"]
+
+
+class _Pointwise(torch.nn.Module):
+    """A network that treats both directions alike: each pixel's output from its own input."""
+
+    def forward(self, image, sparse):
+        return [sparse + image.mean(1, keepdim=True)]
+
+
+@pytest.mark.parametrize("mirror", [False, True], ids=["as-is", "mirrored"])
+def test_right_view_consensus_of_a_mirror_symmetric_frame_is_the_mirrored_left(tmp_path, mirror):
+    """A frame whose right view is the mirrored left one, with mirrored proxies: the right-view
+    consensus is the left one mirrored (right_mirror: with any network; as is, the code's
+    way, with a network that does not prefer a direction)."""
+    from revlight.consensus import Consensus
+    from revlight.registry import build_from_config
+    from revlight.tasks.distill import DistillModule
+
+    g = torch.Generator().manual_seed(3)
+    image = torch.rand(1, 3, 64, 128, generator=g)
+    proxy = torch.where(torch.rand(1, 1, 64, 128, generator=g) < 0.1,
+                        torch.rand(1, 1, 64, 128, generator=g) * 30, torch.zeros(()))
+    batch = {"left": image, "right": image.flip(-1), "proxy": proxy,
+             "proxy_right": proxy.flip(-1), "meta": {"id": ["f0"]}}
+    net = build_from_config("completion", {"name": "monoresmatch", "width": 0.25}) if mirror \
+        else _Pointwise()
+    plain = Consensus(n=1, gamma=None, random_sampling=False, augment=False)
+    module = DistillModule(net, plain, tmp_path, right=True, right_mirror=mirror)
+    assert module.predict_step(batch, 0)["done"]
+    left = io.read_disparity(tmp_path / "consensus" / "f0.png")
+    right = io.read_disparity(tmp_path / "consensus_right" / "f0.png")
+    assert (tmp_path / "variance_right" / "f0.png").is_file()
+    assert (left > 0).any() and np.array_equal(right, left[:, ::-1])

@@ -7,6 +7,7 @@ random_sampling: false  # R: a fresh random subset of the proxies per inference 
 augment: false        # A: colour changes and random flips per inference
 flip_p: 0.5        # probability of a flip of one inference under A
 balanced_flip: false  # under A, mirror every other inference (the authors' code) instead of drawing
-colour_p: 0.5      # probability of a colour change of one inference under A
+colour_p: 1.0      # probability of a colour change under A: of the frame (colour=frame; the code: 1) or of each inference (colour=inference; the paper: 0.5)
+colour: frame      # A's colour change: frame (drawn once per frame, shared by its inferences: the authors' code) or inference (one per inference: the paper)
 batch: 10          # inferences run together (memory grows with it)
 multiple: 64       # inputs are padded to a multiple of this (monoResMatch: 64)

@@ -4,3 +4,6 @@ name: distill        # registered task
 overwrite: false     # recompute frames whose consensus file exists (false: resume)
 save_variance: true  # also write the variance of the inferences (variance/<id>.png, px^2 x 256)
 num_workers: 0       # loader processes reading the frames
+right: false         # also distill the right view (consensus_right/, variance_right/) from task.proxies_right, for stereo flip-and-swap (the pipeline sets it)
+proxies_right: null  # right-view proxies (<id>.png; task=proxies task.right=true), needed by right=true
+right_mirror: false  # right view: the right image as it is (the authors' code); true: mirrored in, result mirrored back

@@ -4,8 +4,12 @@ Reads ``data``, ``ckpt=PATH`` (a ``task=train_mcn`` checkpoint), ``proxies=DIR``
 D' the network completes) and the ``consensus`` settings; writes
 ``output_dir/consensus/<id>.png`` (16-bit, disparity x 256, 0 = rejected) and, with
 ``task.save_variance``, ``output_dir/variance/<id>.png`` (the variance of the inferences in
-px^2, x 256, clipped at 255.99). Frames whose files exist are kept (resumable) unless
-``task.overwrite``. It runs in Lightning's predict loop, so ``trainer.devices=N`` (or
+px^2, x 256, clipped at 255.99). With ``task.right`` it also writes the right view's,
+``consensus_right/`` and ``variance_right/``: the same consensus on the right image with the
+right-view proxies ``task.proxies_right`` (as the authors' code distills the right view,
+for the stereo networks' flip-and-swap; ``task.right_mirror`` mirrors both first and the
+result back, so the network sees a left-like view). Frames whose files exist are kept
+(resumable) unless ``task.overwrite``. It runs in Lightning's predict loop, so ``trainer.devices=N`` (or
 several nodes) split the frames between processes. Where the dataset has ground truth, the
 statistics of the paper's Table 1 go to ``metrics.json`` / ``metrics.md`` and are printed.
 """
@@ -47,16 +51,29 @@ class DistillModule(L.LightningModule):
     """
 
     def __init__(self, net: torch.nn.Module, consensus: Any, out: Path, save_variance: bool = True,
-                 overwrite: bool = False, seed: int = 0) -> None:
+                 overwrite: bool = False, seed: int = 0, right: bool = False,
+                 right_mirror: bool = False) -> None:
         super().__init__()
         self.net, self.consensus = net.eval(), consensus
         self.out, self.save_variance, self.overwrite, self.seed = out, save_variance, overwrite, seed
+        self.right, self.right_mirror = right, right_mirror
 
     def paths(self, sample_id: str) -> dict[str, Path]:
-        paths = {"consensus": self.out / "consensus" / f"{sample_id}.png"}
-        if self.save_variance:
-            paths["variance"] = self.out / "variance" / f"{sample_id}.png"
+        paths = {}
+        for suffix in ("", "_right") if self.right else ("",):
+            paths["consensus" + suffix] = self.out / f"consensus{suffix}" / f"{sample_id}.png"
+            if self.save_variance:
+                paths["variance" + suffix] = self.out / f"variance{suffix}" / f"{sample_id}.png"
         return paths
+
+    def _views(self, batch: dict[str, Any], sample_id: str):
+        """(suffix, image, proxy, mirrored) of each view to distill."""
+        yield "", batch["left"], batch["proxy"], False
+        if self.right:
+            if "proxy_right" not in batch:
+                raise io.DataError(self.out, f"frame '{sample_id}' has no right-view proxy "
+                                             "(task.proxies_right)")
+            yield "_right", batch["right"], batch["proxy_right"], self.right_mirror
 
     def predict_step(self, batch: dict[str, Any], batch_idx: int) -> dict[str, Any]:
         sample_id = batch["meta"]["id"][0]
@@ -65,12 +82,18 @@ class DistillModule(L.LightningModule):
             return {"id": sample_id, "done": False}
         if "proxy" not in batch:
             raise io.DataError(self.out, f"frame '{sample_id}' has no proxy to complete")
-        generator = torch.Generator(device=batch["left"].device)
-        generator.manual_seed(zlib.crc32(f"{self.seed}:{sample_id}".encode()))
-        proxy, variance = self.consensus(self.net, batch["left"], batch["proxy"], generator)
-        io.write_disparity(paths["consensus"], proxy[0, 0].cpu().numpy())
-        if self.save_variance:
-            io.write_disparity(paths["variance"], variance[0, 0].clamp(0, VARIANCE_MAX).cpu().numpy())
+        for suffix, image, points, mirrored in self._views(batch, sample_id):
+            generator = torch.Generator(device=image.device)
+            generator.manual_seed(zlib.crc32(f"{self.seed}:{sample_id}{suffix}".encode()))
+            if mirrored:
+                image, points = image.flip(-1), points.flip(-1)
+            proxy, variance = self.consensus(self.net, image, points, generator)
+            if mirrored:
+                proxy, variance = proxy.flip(-1), variance.flip(-1)
+            io.write_disparity(paths["consensus" + suffix], proxy[0, 0].cpu().numpy())
+            if self.save_variance:
+                io.write_disparity(paths["variance" + suffix],
+                                   variance[0, 0].clamp(0, VARIANCE_MAX).cpu().numpy())
         return {"id": sample_id, "done": True}
 
 
@@ -89,10 +112,20 @@ def distill(cfg: Any) -> dict[str, dict[str, float]] | None:
         raise ValueError("task=distill needs consensus settings (consensus=arc, rc, ac, r, plain)")
     net = load_completion(cfg.ckpt)
     consensus = build_from_config("consensus", cfg.consensus)
-    dataset = dataset_from_config(cfg.data, proxies=str(proxies))
+    right = bool(cfg.task.get("right", False))
+    labels = {"proxies": str(proxies)}
+    if right:
+        folder = cfg.task.get("proxies_right")
+        if folder is None or not Path(folder).is_dir():
+            raise io.DataError(Path(str(folder)), "task.right=true distills the right view and "
+                               "needs its proxies: task.proxies_right=DIR (task=proxies "
+                               "task.right=true writes proxies_right/)")
+        labels["proxies_right"] = str(folder)
+    dataset = dataset_from_config(cfg.data, **labels)
     loader = DataLoader(dataset, batch_size=1, num_workers=int(cfg.task.num_workers))
     module = DistillModule(net, consensus, out, bool(cfg.task.save_variance),
-                           bool(cfg.task.overwrite), int(cfg.seed))
+                           bool(cfg.task.overwrite), int(cfg.seed), right,
+                           bool(cfg.task.get("right_mirror", False)))
     trainer = build_trainer(cfg, out, logger=False, max_epochs=1)
     results = trainer.predict(module, dataloaders=loader, return_predictions=True)
     done = sum(r["done"] for r in results or [])

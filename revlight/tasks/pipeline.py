@@ -127,16 +127,27 @@ def pipeline(cfg: Any) -> dict[str, Any]:
     keys: dict[str, str] = {}
     folders: dict[str, Path] = {}
     results: dict[str, Any] = {}
+    # Right-view labels, as the authors' code trains: the MCN's right-view samples (its
+    # views=authors), and the stereo network's flip-and-swap on right-view proxies or
+    # right-view consensus (distilled from the right-view proxies).
     right_views = "train_mcn" in stages and str(OmegaConf.select(stage_config(
         cfg, "train_mcn", all_settings.get("train_mcn") or {}), "task.views",
         default="mirror")) == "authors"
+    stereo_right = "train_stereo" in stages and supervision in ("consensus", "proxies")
     for stage in stages:
         scfg = stage_config(cfg, stage, all_settings.get(stage) or {})
         upstream: dict[str, str] = {}
-        if stage == "proxies" and right_views:
-            scfg.task.right = True  # the MCN's right-view samples learn from them
+        if stage == "proxies" and (right_views or stereo_right):
+            scfg.task.right = True
         if stage == "train_mcn" and right_views:
             scfg.task.proxies_right = str(_folder(folders, "proxies", stage) / "proxies_right")
+        if stage == "distill" and stereo_right and supervision == "consensus":
+            scfg.task.right = True
+            scfg.task.proxies_right = str(_folder(folders, "proxies", stage) / "proxies_right")
+        if stage == "train_stereo" and stereo_right:
+            source = ("distill", "consensus_right") if supervision == "consensus" else (
+                "proxies", "proxies_right")
+            scfg.task.proxies_right = str(_folder(folders, source[0], stage) / source[1])
         if stage in ("train_mcn", "distill") or (stage == "train_stereo" and supervision in ("consensus", "proxies")):
             upstream["proxies"] = _need(keys, "proxies", stage)
             scfg.proxies = str(folders["proxies"] / "proxies")
