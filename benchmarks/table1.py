@@ -53,6 +53,9 @@ def main() -> None:
     parser.add_argument("--mcn-option", action="append", default=[], metavar="KEY=VALUE",
                         help="an override of the MCN training, e.g. task.views=mirror "
                              "(repeatable)")
+    parser.add_argument("--distill-option", action="append", default=[], metavar="KEY=VALUE",
+                        help="an override of every distill row, e.g. consensus.colour=inference "
+                             "(repeatable)")
     parser.add_argument("--out", default="outputs/table1")
     args = parser.parse_args()
     out = Path(args.out)
@@ -96,7 +99,8 @@ def main() -> None:
         n = [f"consensus.n={args.n}"] if row in CONSENSUS_ROWS else []
         name = "MCN-BM/W" + ("" if row == "plain" else f"-{row.upper()}")
         rows[name] = stage(name, ["task=distill", *data, *net, proxies, f"ckpt={model}",
-                                  f"consensus={row}", *n, f"output_dir={out / ('distill_' + row)}"])
+                                  f"consensus={row}", *n, *args.distill_option,
+                                  f"output_dir={out / ('distill_' + row)}"])
 
     learnt = f" (trained on {args.train_frames})" if more_frames else ""
     options = f"; {' '.join(args.mcn_option)}" if args.mcn_option else ""
