@@ -83,6 +83,13 @@ def test_the_pipeline_wires_the_right_view_labels_as_the_authors_train(tmp_path)
     assert config["distill"]["task"]["right"] is True
     assert len(list((folders["distill"] / "consensus_right").glob("*.png"))) == 2
     assert config["train_stereo"]["task"]["proxies_right"] == str(folders["distill"] / "consensus_right")
+    # the final table shows what the proxies and the consensus achieved beside the network
+    table = (out / "metrics.md").read_text()
+    assert "What each stage achieved" in table
+    for stage, row in (("proxies", "proxies (training split)"),
+                       ("distill", "consensus (training split)")):
+        saved = json.loads((folders[stage] / "metrics.json").read_text())["noc"]
+        assert f"| {row} | {saved['density']:.2f} | {saved['d1']:.2f} |" in table
 
 
 def test_experiments_sharing_a_cache_dir_share_their_common_stages(tmp_path):

@@ -180,10 +180,36 @@ def pipeline(cfg: Any) -> dict[str, Any]:
                   and "noc" in results[s]), None)
     if final is not None:
         table = format_table(final)
+        summary = stage_summary(results, stages)
+        if summary:
+            table = f"{table}\n\nWhat each stage achieved:\n\n{summary}"
         write_metrics(out, final, table)
         name = cfg.get("experiment_name") or "pipeline"
         print(f"\n{name}: {' -> '.join(stages)} in {out}\n\n{table}")
     return {"stages": {s: str(folders[s]) for s in stages}, "metrics": final}
+
+
+#: The stages whose results are scored against ground truth, and what each row names.
+SCORED = {"proxies": "proxies (training split)", "distill": "consensus (training split)",
+          "evaluate": "stereo network (evaluation split)"}
+
+
+def stage_summary(results: dict[str, Any], stages: list[str]) -> str:
+    """A markdown table of the scored stages' Noc density, D1 and EPE (and All D1): the
+    proxies and consensus the network learnt from beside its own score; empty when no stage
+    was scored (a split without ground truth)."""
+    rows = []
+    for stage in stages:
+        result = results.get(stage)
+        if stage in SCORED and isinstance(result, dict) and "noc" in result:
+            noc, all_ = result["noc"], result.get("all", {})
+            cells = [noc.get("density"), noc.get("d1"), noc.get("epe"), all_.get("d1")]
+            rows.append(f"| {SCORED[stage]} | " + " | ".join(
+                "-" if v is None else f"{float(v):.2f}" for v in cells) + " |")
+    if not rows:
+        return ""
+    return "\n".join(["| stage | density Noc (%) | D1 Noc (%) | EPE Noc (px) | D1 All (%) |",
+                      "|:--|--:|--:|--:|--:|", *rows])
 
 
 def _run_stage(run: Any, scfg: DictConfig, stage: str, key: str, folder: Path,
