@@ -30,9 +30,10 @@ def cli(*overrides):
 def mcn(tmp_path_factory):
     root = tmp_path_factory.mktemp("ddp")
     data = [f"data.root={root / 'data'}", *DATA]
-    run(revlight.compose(["task=proxies", *data, f"output_dir={root / 'bmw'}"]))
+    run(revlight.compose(["task=proxies", *data, "task.right=true", f"output_dir={root / 'bmw'}"]))
     run(revlight.compose(["task=train_mcn", *data, "completion.width=0.25",
-                          f"proxies={root / 'bmw' / 'proxies'}", "trainer.accelerator=cpu",
+                          f"proxies={root / 'bmw' / 'proxies'}",
+                          f"task.proxies_right={root / 'bmw' / 'proxies_right'}", "trainer.accelerator=cpu",
                           "logger=none", "task.val_frames=0", "trainer.max_steps=1",
                           "data.loader.crop=[64,128]", f"output_dir={root / 'mcn'}"]))
     return root, data
@@ -43,7 +44,14 @@ def test_ddp_distill_splits_the_frames_between_two_processes(mcn):
     common = ["task=distill", *data, "completion.width=0.25", f"proxies={root / 'bmw' / 'proxies'}",
               f"ckpt={root / 'mcn' / 'checkpoints' / 'last.ckpt'}", "consensus=arc",
               "consensus.n=4", "consensus.batch=2"]
-    run(revlight.compose([*common, "trainer.accelerator=cpu", f"output_dir={root / 'one'}"]))
+    # One thread, as each of the two processes on this 2-core machine gets: float sums in the
+    # convolutions then run in the same order, and the files can be compared byte for byte.
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        run(revlight.compose([*common, "trainer.accelerator=cpu", f"output_dir={root / 'one'}"]))
+    finally:
+        torch.set_num_threads(threads)
     done = cli(*common, *DDP, f"output_dir={root / 'two'}")
     # 5 frames: process 0 computes 3, process 1 computes 2, none twice
     counts = {int(rank): int(n) for n, rank in re.findall(
