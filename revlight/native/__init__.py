@@ -212,6 +212,12 @@ def _parallel(job, parts: list) -> list:
     return [first, *(future.result() for future in futures)]
 
 
+def _by_rows(batch: int, height: int, call) -> None:
+    """``call(b, y0, y1)`` for every image b, its rows split over the threads."""
+    for b in range(batch):
+        _parallel(lambda part, b=b: call(b, *part), _split(height))
+
+
 def _ptr(t: Tensor) -> int:
     return t.data_ptr()
 
@@ -304,14 +310,14 @@ def winner_take_all(cost: Tensor) -> tuple[Tensor, Tensor]:
     batch, ncand, height, width = cost.shape
     left = torch.empty(batch, 1, height, width, dtype=torch.float32)
     right = torch.empty_like(left)
-    for b in range(batch):
-        def job(part, b=b):
-            best = torch.empty(width, dtype=torch.float32)
-            arg = torch.empty(width, dtype=torch.int32)
-            lib.rl_wta(_ptr(cost[b]), ncand, height, width, part[0], part[1], _ptr(left[b]),
-                       _ptr(right[b]), _ptr(best), _ptr(arg))
 
-        _parallel(job, _split(height))
+    def call(b: int, y0: int, y1: int) -> None:
+        best = torch.empty(width, dtype=torch.float32)
+        arg = torch.empty(width, dtype=torch.int32)
+        lib.rl_wta(_ptr(cost[b]), ncand, height, width, y0, y1, _ptr(left[b]),
+                   _ptr(right[b]), _ptr(best), _ptr(arg))
+
+    _by_rows(batch, height, call)
     return left, right
 
 
@@ -327,13 +333,13 @@ def second_minimum_index(cost: Tensor, own: Tensor) -> Tensor:
     own = own.to(torch.int64).contiguous()
     batch, ncand, height, width = cost.shape
     out = torch.empty(own.shape, dtype=torch.int64)
-    for b in range(batch):
-        def job(part, b=b):
-            best = torch.empty(width, dtype=torch.float32)
-            lib.rl_second_minimum_index(_ptr(cost[b]), _ptr(own[b]), ncand, height, width,
-                                        part[0], part[1], _ptr(out[b]), _ptr(best))
 
-        _parallel(job, _split(height))
+    def call(b: int, y0: int, y1: int) -> None:
+        best = torch.empty(width, dtype=torch.float32)
+        lib.rl_second_minimum_index(_ptr(cost[b]), _ptr(own[b]), ncand, height, width,
+                                    y0, y1, _ptr(out[b]), _ptr(best))
+
+    _by_rows(batch, height, call)
     return out
 
 
@@ -358,12 +364,12 @@ def apkr_window_sums(cost: Tensor, c1: Tensor, c2: Tensor, window: int, eps: flo
     c2 = c2.to(torch.int64).contiguous()
     batch, ncand, height, width = cost.shape
     out = torch.empty(c1.shape, dtype=torch.float32)
-    for b in range(batch):
-        def job(part, b=b):
-            lib.rl_apkr_window_sums(_ptr(cost[b]), _ptr(c1[b]), _ptr(c2[b]), ncand, height,
-                                    width, window, eps, part[0], part[1], _ptr(out[b]))
 
-        _parallel(job, _split(height))
+    def call(b: int, y0: int, y1: int) -> None:
+        lib.rl_apkr_window_sums(_ptr(cost[b]), _ptr(c1[b]), _ptr(c2[b]), ncand, height,
+                                width, window, eps, y0, y1, _ptr(out[b]))
+
+    _by_rows(batch, height, call)
     return out
 
 
@@ -392,12 +398,12 @@ def count_between(padded: Tensor, lo: Tensor, hi: Tensor, window: int) -> Tensor
     padded = padded.to(torch.float32).contiguous()
     batch, _, height, width = lo.shape
     out = torch.empty(lo.shape, dtype=torch.int32)
-    for b in range(batch):
-        def job(part, b=b):
-            lib.rl_count_between(_ptr(padded[b]), _ptr(lo[b]), _ptr(hi[b]), height, width,
-                                 window, part[0], part[1], _ptr(out[b]))
 
-        _parallel(job, _split(height))
+    def call(b: int, y0: int, y1: int) -> None:
+        lib.rl_count_between(_ptr(padded[b]), _ptr(lo[b]), _ptr(hi[b]), height, width,
+                             window, y0, y1, _ptr(out[b]))
+
+    _by_rows(batch, height, call)
     return out
 
 
@@ -415,13 +421,13 @@ def median_counts(padded: Tensor, upper: Tensor, lower: Tensor, window: int
     batch, _, height, width = upper.shape
     at_most = torch.empty(upper.shape, dtype=torch.int32)
     below = torch.empty_like(at_most)
-    for b in range(batch):
-        def job(part, b=b):
-            lib.rl_median_counts(_ptr(padded[b]), _ptr(upper[b]), _ptr(lower[b]), height,
-                                 width, window, part[0], part[1], _ptr(at_most[b]),
-                                 _ptr(below[b]))
 
-        _parallel(job, _split(height))
+    def call(b: int, y0: int, y1: int) -> None:
+        lib.rl_median_counts(_ptr(padded[b]), _ptr(upper[b]), _ptr(lower[b]), height,
+                             width, window, y0, y1, _ptr(at_most[b]),
+                             _ptr(below[b]))
+
+    _by_rows(batch, height, call)
     return at_most, below
 
 
@@ -442,13 +448,13 @@ def distinct(value: Tensor, window: int) -> Tensor:
     batch, _, height, width = value.shape
     maxv = int(value.max()) if value.numel() else 0
     out = torch.empty(value.shape, dtype=torch.int32)
-    for b in range(batch):
-        def job(part, b=b):
-            counts = torch.empty(maxv + 1, dtype=torch.int32)
-            lib.rl_distinct(_ptr(value[b]), height, width, window, maxv, part[0], part[1],
-                            _ptr(counts), _ptr(out[b]))
 
-        _parallel(job, _split(height))
+    def call(b: int, y0: int, y1: int) -> None:
+        counts = torch.empty(maxv + 1, dtype=torch.int32)
+        lib.rl_distinct(_ptr(value[b]), height, width, window, maxv, y0, y1,
+                        _ptr(counts), _ptr(out[b]))
+
+    _by_rows(batch, height, call)
     return out
 
 
@@ -465,10 +471,10 @@ def census(grey: Tensor, window: int, inclusive: bool, zero_border: bool) -> Ten
     padded = F.pad(grey.to(torch.float32), (r, r, r, r), mode="replicate").contiguous()
     batch, _, height, width = grey.shape
     out = torch.empty(grey.shape, dtype=torch.int32)
-    for b in range(batch):
-        def job(part, b=b):
-            lib.rl_census(_ptr(padded[b]), height, width, window, int(inclusive),
-                          int(zero_border), part[0], part[1], _ptr(out[b]))
 
-        _parallel(job, _split(height))
+    def call(b: int, y0: int, y1: int) -> None:
+        lib.rl_census(_ptr(padded[b]), height, width, window, int(inclusive),
+                      int(zero_border), y0, y1, _ptr(out[b]))
+
+    _by_rows(batch, height, call)
     return out
