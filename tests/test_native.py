@@ -229,3 +229,33 @@ def test_the_configs_pass_native_through(tmp_path):
         assert built[kind].native is False
     default = revlight.compose([f"output_dir={tmp_path}"])
     assert default.matcher.native == "auto" and default.filter.native == "auto"
+
+
+def test_the_pool_threads_start_no_thread_team_of_their_own():
+    """The kernels' pool threads run no torch op: one that parallelises there starts a second
+    OpenMP team, and the main thread's torch work then ran up to 1.9x slower for the rest of
+    the process (a pipeline's MCN and stereo trainings after its BM/W proxies)."""
+    import subprocess
+    import sys
+    import textwrap
+
+    script = textwrap.dedent("""
+        import os, torch
+        torch.set_num_threads(2)
+        from revlight.filters.wild import WILD
+        from revlight.matching.bm import BlockMatcher
+        def threads():
+            return len(os.listdir("/proc/self/task"))
+        (torch.rand(512, 512) @ torch.rand(512, 512)).sum()  # the main thread's team
+        before = threads()
+        g = torch.Generator().manual_seed(0)
+        left, right = torch.rand(1, 3, 128, 384, generator=g), torch.rand(1, 3, 128, 384, generator=g)
+        bm = BlockMatcher(max_disp=16, native=True)
+        matching = bm(left, right)
+        WILD(native=True)(matching, left, right, bm)
+        (torch.rand(512, 512) @ torch.rand(512, 512)).sum()
+        print(threads() - before)
+    """)
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                          check=True, env={**__import__("os").environ, "OMP_NUM_THREADS": "2"})
+    assert int(done.stdout.split()[-1]) == 1  # the pool's one thread, nothing more

@@ -32,6 +32,7 @@ import warnings
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
+import numpy as np
 import torch
 from torch import Tensor
 
@@ -198,7 +199,12 @@ if hasattr(os, "register_at_fork"):
 
 def _parallel(job, parts: list) -> list:
     """job(part) for every part, on the pool's threads when there are several (the calling
-    thread takes the first part)."""
+    thread takes the first part).
+
+    A job must not run torch operations: a torch op that parallelises (a fill, arithmetic)
+    on a pool thread starts a second OpenMP team in the process, and every later torch op
+    of the main thread then ran up to 1.9x slower (PSMNet's training step: 0.9 s -> 1.7 s,
+    after one BM/W). Jobs take their scratch from :func:`_scratch` (numpy) instead."""
     global _pool
     if len(parts) <= 1:
         return [job(part) for part in parts]
@@ -218,8 +224,13 @@ def _by_rows(batch: int, height: int, call) -> None:
         _parallel(lambda part, b=b: call(b, *part), _split(height))
 
 
-def _ptr(t: Tensor) -> int:
-    return t.data_ptr()
+def _ptr(t: Tensor | np.ndarray) -> int:
+    return t.ctypes.data if isinstance(t, np.ndarray) else t.data_ptr()
+
+
+def _scratch(n: int | tuple[int, ...], dtype: type, fill: int | None = None) -> np.ndarray:
+    """A job's scratch buffer: numpy, which never starts a thread team (see _parallel)."""
+    return np.empty(n, dtype=dtype) if fill is None else np.full(n, fill, dtype=dtype)
 
 
 def _codes(codes: Tensor) -> Tensor:
@@ -250,8 +261,7 @@ def census_volume(left: Tensor, right: Tensor, ncand: int, block: int, scale: fl
 
         def job(part, lc=lc, rc=rc, out=out):
             d0, d1 = part
-            ring = torch.empty(block * width, dtype=torch.int32)
-            acc = torch.empty(2 * width, dtype=torch.int32)
+            ring, acc = _scratch(block * width, np.int32), _scratch(2 * width, np.int32)
             lib.rl_census_box_costs(_ptr(lc), _ptr(rc), height, width, block // 2, d0, d1,
                                     scale, _ptr(ring), _ptr(acc), _ptr(out[d0]), None)
 
@@ -275,9 +285,8 @@ def census_self_min(codes: Tensor, radius: int, block: int) -> Tensor:
         image = codes[b, 0]
 
         def job(part, image=image):
-            mine = torch.full((height, width), torch.iinfo(torch.int32).max, dtype=torch.int32)
-            ring = torch.empty(block * width, dtype=torch.int32)
-            acc = torch.empty(2 * width, dtype=torch.int32)
+            mine = _scratch((height, width), np.int32, fill=np.iinfo(np.int32).max)
+            ring, acc = _scratch(block * width, np.int32), _scratch(2 * width, np.int32)
             segment = shifts[part[0]:part[1]]
             runs = [r for r in ([s for s in segment if s < 0], [s for s in segment if s > 0])
                     if r]
@@ -288,7 +297,7 @@ def census_self_min(codes: Tensor, radius: int, block: int) -> Tensor:
             return mine
 
         mins = _parallel(job, _split(len(shifts)))
-        best[b, 0] = torch.stack(mins).amin(0)
+        best[b, 0] = torch.from_numpy(np.stack(mins).min(0))
     return best
 
 
@@ -312,8 +321,7 @@ def winner_take_all(cost: Tensor) -> tuple[Tensor, Tensor]:
     right = torch.empty_like(left)
 
     def call(b: int, y0: int, y1: int) -> None:
-        best = torch.empty(width, dtype=torch.float32)
-        arg = torch.empty(width, dtype=torch.int32)
+        best, arg = _scratch(width, np.float32), _scratch(width, np.int32)
         lib.rl_wta(_ptr(cost[b]), ncand, height, width, y0, y1, _ptr(left[b]),
                    _ptr(right[b]), _ptr(best), _ptr(arg))
 
@@ -335,7 +343,7 @@ def second_minimum_index(cost: Tensor, own: Tensor) -> Tensor:
     out = torch.empty(own.shape, dtype=torch.int64)
 
     def call(b: int, y0: int, y1: int) -> None:
-        best = torch.empty(width, dtype=torch.float32)
+        best = _scratch(width, np.float32)
         lib.rl_second_minimum_index(_ptr(cost[b]), _ptr(own[b]), ncand, height, width,
                                     y0, y1, _ptr(out[b]), _ptr(best))
 
@@ -450,7 +458,7 @@ def distinct(value: Tensor, window: int) -> Tensor:
     out = torch.empty(value.shape, dtype=torch.int32)
 
     def call(b: int, y0: int, y1: int) -> None:
-        counts = torch.empty(maxv + 1, dtype=torch.int32)
+        counts = _scratch(maxv + 1, np.int32)
         lib.rl_distinct(_ptr(value[b]), height, width, window, maxv, y0, y1,
                         _ptr(counts), _ptr(out[b]))
 
