@@ -5,6 +5,8 @@ inferences (each with its own random input points, colour change and flip):
 
 - ``streaming``: :class:`revlight.consensus.Consensus`, ``batch`` inferences at a time, mean
   and variance accumulated on the fly, nothing written per inference;
+- ``streaming-cl``: the same with the network's weights channels-last (``task=distill``'s
+  ``task.channels_last``, on the CPU: the layout its convolutions run fastest in);
 - ``disk``: the original program's way: N single inferences, each written to disk as a
   16-bit PNG, then read back, stacked, averaged and thresholded.
 
@@ -65,6 +67,9 @@ def disk_consensus(net, consensus, image, proxy, folder: Path) -> tuple[torch.Te
     return torch.from_numpy(result), len(paths)
 
 
+METHODS = ("disk", "streaming", "streaming-cl")
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--frames", type=int, default=2)
     parser.add_argument("--n", type=int, default=50)
@@ -73,7 +78,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--width", type=int, default=384)
     parser.add_argument("--net-width", type=float, default=1.0, help="monoResMatch channel scale")
     parser.add_argument("--device", default="cuda" if torch.cuda.is_available() else "cpu")
-    parser.add_argument("--method", choices=("disk", "streaming"), default=None,
+    parser.add_argument("--method", choices=METHODS, default=None,
                         help="measure one method in this process (default: both, one process each)")
 
 
@@ -85,6 +90,8 @@ def measure(args: argparse.Namespace) -> None:
     device = torch.device(args.device)
     torch.manual_seed(0)
     net = revlight.build("completion", "monoresmatch", width=args.net_width).to(device).eval()
+    if args.method == "streaming-cl":
+        net = net.to(memory_format=torch.channels_last)
     consensus = Consensus(n=args.n, batch=args.batch, gamma=3.0, p=0.05)
     frames = []
     for seed in range(args.frames + 1):  # one warm-up frame
@@ -125,7 +132,7 @@ def main() -> None:
         return
     # Each method in its own process, so that peak memory is its own.
     rows = {}
-    for method in ("disk", "streaming"):
+    for method in METHODS:
         cmd = [sys.executable, __file__, "--method", method] + [
             f"--{k.replace('_', '-')}={v}" for k, v in vars(args).items() if k != "method"]
         done = subprocess.run(cmd, check=True, capture_output=True, text=True)
@@ -140,6 +147,10 @@ def main() -> None:
     print(f"| streaming (batch {args.batch}) | {stream['seconds']:.2f} | "
           f"{60 / stream['seconds']:.2f} | {disk['seconds'] / stream['seconds']:.2f} | 0 | "
           f"{stream['mb']:.0f} |")
+    fast = rows["streaming-cl"]
+    print(f"| streaming, channels-last weights | {fast['seconds']:.2f} | "
+          f"{60 / fast['seconds']:.2f} | {disk['seconds'] / fast['seconds']:.2f} | 0 | "
+          f"{fast['mb']:.0f} |")
 
 
 if __name__ == "__main__":

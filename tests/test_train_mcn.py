@@ -251,3 +251,31 @@ def test_right_view_consensus_of_a_mirror_symmetric_frame_is_the_mirrored_left(t
     right = io.read_disparity(tmp_path / "consensus_right" / "f0.png")
     assert (tmp_path / "variance_right" / "f0.png").is_file()
     assert (left > 0).any() and np.array_equal(right, left[:, ::-1])
+
+
+def test_distill_in_channels_last_gives_the_default_layouts_maps(tmp_path):
+    """task.channels_last (the CPU's faster layout) changes the floats' rounding only."""
+    from revlight.consensus import Consensus
+    from revlight.registry import build_from_config
+    from revlight.tasks.distill import DistillModule
+
+    g = torch.Generator().manual_seed(5)
+    image = torch.rand(1, 3, 64, 128, generator=g)
+    proxy = torch.where(torch.rand(1, 1, 64, 128, generator=g) < 0.1,
+                        torch.rand(1, 1, 64, 128, generator=g) * 30, torch.zeros(()))
+    batch = {"left": image, "right": image, "proxy": proxy, "meta": {"id": ["f0"]}}
+    torch.manual_seed(0)
+    net = build_from_config("completion", {"name": "monoresmatch", "width": 0.25})
+    maps = {}
+    for layout in (False, True):
+        out = tmp_path / str(layout)
+        consensus = Consensus(n=4, gamma=None, batch=2)
+        module = DistillModule(net, consensus, out, channels_last=layout)
+        module.on_predict_start()
+        kernel = next(p for p in net.parameters() if p.dim() == 4)
+        assert kernel.is_contiguous(memory_format=torch.channels_last) == layout
+        module.predict_step(batch, 0)
+        maps[layout] = [io.read_disparity(out / kind / "f0.png") for kind in ("consensus", "variance")]
+    for default, fast in zip(maps[False], maps[True]):
+        assert (default > 0).any()
+        assert np.abs(default - fast).max() <= 1 / 256 + 1e-6  # one PNG step at most

@@ -48,15 +48,23 @@ class DistillModule(L.LightningModule):
         save_variance, overwrite: see the module docstring.
         seed: seed of the random draws, combined with the frame's id so that a frame's
             result does not depend on which process or run computes it.
+        right, right_mirror: see the module docstring.
+        channels_last: on the CPU, hold the network's weights channels-last, so its
+            convolutions run in that layout (about 1.25x faster inference on the CPU; the
+            maps differ from the default layout's by float rounding, ~1e-6 px).
     """
 
     def __init__(self, net: torch.nn.Module, consensus: Any, out: Path, save_variance: bool = True,
                  overwrite: bool = False, seed: int = 0, right: bool = False,
-                 right_mirror: bool = False) -> None:
+                 right_mirror: bool = False, channels_last: bool = False) -> None:
         super().__init__()
         self.net, self.consensus = net.eval(), consensus
         self.out, self.save_variance, self.overwrite, self.seed = out, save_variance, overwrite, seed
-        self.right, self.right_mirror = right, right_mirror
+        self.right, self.right_mirror, self.channels_last = right, right_mirror, channels_last
+
+    def on_predict_start(self) -> None:
+        if self.channels_last and self.device.type == "cpu":
+            self.net.to(memory_format=torch.channels_last)
 
     def paths(self, sample_id: str) -> dict[str, Path]:
         paths = {}
@@ -125,7 +133,8 @@ def distill(cfg: Any) -> dict[str, dict[str, float]] | None:
     loader = DataLoader(dataset, batch_size=1, num_workers=int(cfg.task.num_workers))
     module = DistillModule(net, consensus, out, bool(cfg.task.save_variance),
                            bool(cfg.task.overwrite), int(cfg.seed), right,
-                           bool(cfg.task.get("right_mirror", False)))
+                           bool(cfg.task.get("right_mirror", False)),
+                           bool(cfg.task.get("channels_last", True)))
     trainer = build_trainer(cfg, out, logger=False, max_epochs=1)
     results = trainer.predict(module, dataloaders=loader, return_predictions=True)
     done = sum(r["done"] for r in results or [])
