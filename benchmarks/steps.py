@@ -2,7 +2,9 @@
 
 MCN training steps and N = 50 consensus frames at two widths, stereo training steps at three
 crop sizes and eval at full size, all with random weights and inputs. One warm-up, then the
-mean of three runs (one for the consensus). Prints a markdown table.
+mean of three runs (one for the consensus). Last, PSMNet's step again after one BM/W in
+the same process (what a pipeline does; its C kernels' threads must leave torch's speed as
+it was). Prints a markdown table.
 
     python benchmarks/steps.py
 """
@@ -67,6 +69,14 @@ def main() -> None:
                 net(*pair)
 
         rows.append((f"{name} eval", "one pair, 128 x 384", seconds(infer)))
+    matcher = revlight.build("matcher", "bm", max_disp=64)
+    wild = revlight.build("filter", "wild")
+    left, right = torch.rand(1, 3, 128, 384), torch.rand(1, 3, 128, 384)
+    wild(matcher(left, right), left, right, matcher)
+    net = revlight.build("backbone", "psmnet", max_disp=64).train()
+    pair = torch.rand(2, 3, 64, 192), torch.rand(2, 3, 64, 192)
+    rows.append(("psmnet train step, after one BM/W in the process", "B2, 64 x 192",
+                 seconds(train_step(net, *pair))))
     print(f"torch {torch.__version__}, {torch.get_num_threads()} threads\n")
     print("| what | size | seconds |\n|:--|:--|--:|")
     for what, size, value in rows:

@@ -10,7 +10,8 @@ Prints one row per generator (density and Table 1's error columns on Noc and All
 everything under ``--out`` (reruns reuse finished stages: the tasks resume), with pictures of
 the first ``--pictures`` frames (each generator's map beside its error) in ``<out>/pictures``.
 With ``--gammas``, the consensus rows are also scored at lower variance thresholds, read off
-the variance maps distill saved (no inference is rerun): density against accuracy.
+the variance maps distill saved (no inference is rerun): density against accuracy; with
+``--arc-p``, the -ARC row is distilled again at other inference input-point probabilities.
 
     python benchmarks/table1.py --frames 100 --steps 1500
 """
@@ -44,6 +45,10 @@ def main() -> None:
     parser.add_argument("--rows", default="plain,r,rc,ac,arc", help="MCN rows to distill")
     parser.add_argument("--pictures", type=int, default=4,
                         help="frames drawn to <out>/pictures (every generator's map and error)")
+    parser.add_argument("--arc-p", default="",
+                        help="more inference input-point probabilities (comma-separated) for "
+                             "extra -ARC rows on the same MCN (the row itself takes the "
+                             "consensus config's p)")
     parser.add_argument("--gammas", default="",
                         help="lower variance thresholds (px^2, comma-separated) to score the "
                              "consensus rows at")
@@ -101,6 +106,14 @@ def main() -> None:
         rows[name] = stage(name, ["task=distill", *data, *net, proxies, f"ckpt={model}",
                                   f"consensus={row}", *n, *args.distill_option,
                                   f"output_dir={out / ('distill_' + row)}"])
+    extra = {f"arc_p{float(p):g}": float(p) for p in args.arc_p.split(",") if p}
+    for folder, p in extra.items():
+        model = out / "mcn_r" / "checkpoints" / "last.ckpt"
+        rows[f"MCN-BM/W-ARC (p {p:g})"] = stage(
+            f"MCN-BM/W-ARC (p {p:g})",
+            ["task=distill", *data, *net, proxies, f"ckpt={model}", "consensus=arc",
+             f"consensus.n={args.n}", *args.distill_option, f"consensus.p={p}",
+             f"output_dir={out / ('distill_' + folder)}"])
 
     learnt = f" (trained on {args.train_frames})" if more_frames else ""
     options = f"; {' '.join(args.mcn_option)}" if args.mcn_option else ""
@@ -114,13 +127,14 @@ def main() -> None:
         print(f"| {name} | " + " | ".join(f"{noc[c]:.2f}" for c in cols)
               + f" | {all_['d1']:.2f} | {times.get(name, 0):.0f} |")
     gammas = [float(g) for g in args.gammas.split(",") if g]
-    consensus_rows = [r for r in wanted if r in CONSENSUS_ROWS]
+    consensus_rows = [r for r in wanted if r in CONSENSUS_ROWS] + list(extra)
     if gammas and consensus_rows:
         print("\nThe consensus rows at lower variance thresholds (from the saved variance maps):\n")
         print("| proxies | gamma | density Noc | d1 Noc | epe Noc | D1 All |")
         print("|:--|--:|--:|--:|--:|--:|")
         for row in consensus_rows:
-            name = f"MCN-BM/W-{row.upper()}"
+            name = (f"MCN-BM/W-ARC (p {extra[row]:g})" if row in extra
+                    else f"MCN-BM/W-{row.upper()}")
             curve = threshold_curve(revlight.compose(data).data, out / f"distill_{row}", gammas)
             rows[name]["gammas"] = curve
             for gamma, res in curve.items():

@@ -102,3 +102,45 @@ def test_every_package_is_listed_in_pyproject():
         for p in (root / "revlight").rglob("__init__.py")
     }
     assert on_disk - listed == set(), "add these packages to pyproject.toml"
+
+
+#: KITTI's width and the constants the authors set at it (WILD's windows, the consensus's gamma).
+KITTI_WIDTH = 1242
+KITTI_CONSTANTS = {"wild_window": 11, "apkr_window": 25, "gamma": 3.0}
+
+
+def _odd_at_least(x: float) -> int:
+    side = int(-(-x // 1))  # ceiling
+    return side if side % 2 else side + 1
+
+
+def test_synth_carries_the_method_constants_scaled_to_its_width():
+    """conf/data/synth.yaml's scale block follows the rule docs/data.md states: windows in
+    proportion to the width, rounded up to an odd side; gamma in proportion to the width."""
+    cfg = revlight.compose(["task=distill", "data=synth", "consensus=arc", "filter=wild"])
+    ratio = cfg.data.width / KITTI_WIDTH
+    assert cfg.data.scale.wild_window == _odd_at_least(KITTI_CONSTANTS["wild_window"] * ratio)
+    assert cfg.data.scale.apkr_window == _odd_at_least(KITTI_CONSTANTS["apkr_window"] * ratio)
+    assert cfg.data.scale.gamma == pytest.approx(KITTI_CONSTANTS["gamma"] * ratio, abs=0.005)
+    # and the components read them
+    for key in ("med_window", "da_window", "ds_window"):
+        assert cfg.filter[key] == cfg.data.scale.wild_window
+    assert cfg.filter.apkr_window == cfg.data.scale.apkr_window
+    assert cfg.consensus.gamma == cfg.data.scale.gamma
+    wild = revlight.build("filter", "wild", **{k: v for k, v in cfg.filter.items() if k != "name"})
+    assert (wild.da_window, wild.apkr_window) == (cfg.data.scale.wild_window, cfg.data.scale.apkr_window)
+
+
+@pytest.mark.parametrize("data", ["kitti2015", "kitti_raw", "middlebury"])
+def test_other_datasets_keep_kittis_constants(data):
+    cfg = revlight.compose(["task=distill", f"data={data}", "consensus=arc", "filter=wild"])
+    assert (cfg.filter.da_window, cfg.filter.ds_window, cfg.filter.med_window) == (11, 11, 11)
+    assert cfg.filter.apkr_window == 25 and cfg.consensus.gamma == 3.0
+
+
+def test_explicit_settings_override_the_dataset_scale():
+    cfg = revlight.compose(["task=distill", "data=synth", "consensus=arc", "filter=wild",
+                            "filter.da_window=7", "consensus.gamma=2.5", "data.scale.wild_window=3"])
+    assert cfg.filter.da_window == 7 and cfg.filter.ds_window == 3 and cfg.consensus.gamma == 2.5
+    # presets without a threshold stay without one
+    assert revlight.compose(["task=distill", "data=synth", "consensus=r"]).consensus.gamma is None

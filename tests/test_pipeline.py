@@ -62,6 +62,9 @@ def test_rerun_reuses_and_a_change_reruns_only_what_depends_on_it(tmp_path):
     for stage in ("distill", "train_stereo", "evaluate"):
         assert changed["stages"][stage] != first["stages"][stage]
     assert Path(first["stages"]["distill"]).is_dir()  # the earlier result is kept
+    # the dataset's scale reaches the stages through the components that read it
+    scaled = run(revlight.compose([*base, "data.scale.gamma=2.0"]))
+    assert scaled["stages"] == changed["stages"]
     # a schedule entry reaches only the stage it sets
     longer = run(revlight.compose([*base, "data.schedule.stereo_steps=2"]))
     for stage in ("proxies", "train_mcn", "distill"):

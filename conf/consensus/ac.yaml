@@ -1,7 +1,7 @@
 # MCN-*-AC (Table 1): augmentation and consensus over all the proxies as input (no random sampling).
 name: mean_variance  # registered consensus: mean and variance of n inferences
 n: 50              # MCN inferences per frame
-gamma: 3.0          # variance threshold, px^2 (null: keep the mean everywhere, no C)
+gamma: ${oc.select:data.scale.gamma,3.0}  # variance threshold, px^2 (3 at KITTI's width; the dataset's data.scale.gamma where it sets one; null: keep the mean everywhere, no C)
 p: 0.05            # input-point probability with R (1/20 for BM/W; 1/200 for SGM/L proxies)
 random_sampling: false  # R: a fresh random subset of the proxies per inference (false: all of them)
 augment: true        # A: colour changes and random flips per inference

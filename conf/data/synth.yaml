@@ -18,15 +18,19 @@ loader:
   crop: [128, 384]   # random training crop [height, width]
   flip_p: 0.5        # probability of the flip rule of the model trained on it
   colour_p: 0.5      # probability of colour augmentation
+scale:               # the method's constants at this resolution (384 px, 0.31 of KITTI's 1242; docs/data.md)
+  wild_window: 5     # WILD's DA, DS and MED window side (11 px at KITTI's width)
+  apkr_window: 9     # WILD's APKR window side (25 px at KITTI's width)
+  gamma: 0.93        # the consensus's variance threshold, px^2 (3 at KITTI's width)
 schedule:            # training lengths of the pipeline's stages, sized for a 2-core CPU
-  train_frames: 60   # training-split frames the stages use (the consensus costs ~3 s a frame here)
-  mcn_steps: 400     # MCN training steps (0.4 s each at width 0.25), or
-  mcn_epochs: 10     # epochs, whichever ends first: 60 frames, batch 2 -> 10 x 30 = 300 steps
+  train_frames: 40   # training-split frames the stages use (the consensus of both views costs ~6 s a frame here)
+  mcn_steps: 400     # MCN training steps (0.7-1.5 s each at width 0.25), or
+  mcn_epochs: 10     # epochs, whichever ends first: 40 frames, batch 2 -> 10 x 20 = 200 steps
   mcn_width: 0.25    # MCN channel multiplier (2.7 M parameters; 1.0 is the paper's 42.6 M)
   mcn_p: 0.05        # input-point probability while training (the authors' code; the paper: 1/1000)
   mcn_lr: 1.0e-3     # Adam's rate for so short a run (the authors' code: 1e-4)
-  stereo_steps: 250  # stereo training steps (PSMNet: ~2.2 s each on 64 x 192 crops)
-  stereo_epochs: 11  # or epochs, whichever ends first (11 x 30 steps: the steps end it)
+  stereo_steps: 250  # stereo training steps (PSMNet: 0.8-2.2 s each on 64 x 192 crops)
+  stereo_epochs: 11  # or epochs, whichever ends first (11 x 20 = 220 steps: the epochs end it)
   stereo_crop: [64, 192]  # stereo training crop
   stereo_milestones: [1000000]  # no step of the learning rate in so short a run
   test_split: testing  # the split the pipeline evaluates on

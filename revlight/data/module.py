@@ -13,8 +13,9 @@ from revlight.registry import build
 
 #: Keys of a ``data`` config that are not the dataset's arguments: loading settings and the
 #: dataset's disparity range (``max_disp``, read by the matcher and network configs) and the
-#: pipeline's training lengths for it (``schedule``).
-LOADER_KEYS = ("loader", "val_split", "max_disp", "schedule")
+#: pipeline's training lengths for it (``schedule``) and the method's constants at its
+#: resolution (``scale``, read by the filter and consensus configs).
+LOADER_KEYS = ("loader", "val_split", "max_disp", "schedule", "scale")
 
 
 def dataset_from_config(data_cfg: Any, **overrides: Any) -> Dataset:

@@ -96,9 +96,10 @@ def stage_key(stage_cfg: DictConfig, stage: str, upstream: dict[str, str]) -> st
     resolved = OmegaConf.to_container(stage_cfg, resolve=True)
     reads = {k: resolved.get(k) for k in READS[stage]}
     if isinstance(reads.get("data"), dict):
-        # The schedule reaches a stage through its settings (trainer, task, data.limit),
-        # which are hashed resolved: a schedule entry for other stages changes nothing here.
-        reads["data"] = {k: v for k, v in reads["data"].items() if k != "schedule"}
+        # The schedule reaches a stage through its settings (trainer, task, data.limit), and
+        # the scale through the components' configs, all hashed resolved: an entry for
+        # other stages changes nothing here.
+        reads["data"] = {k: v for k, v in reads["data"].items() if k not in ("schedule", "scale")}
     reads["task"] = resolved["task"]
     if stage == "train_stereo" and resolved.get("proxies") is None:
         reads["proxy"] = resolved.get("proxy")
