@@ -7,4 +7,4 @@ num_workers: 0       # loader processes reading the frames
 right: false         # also distill the right view (consensus_right/, variance_right/) from task.proxies_right, for stereo flip-and-swap (the pipeline sets it)
 proxies_right: null  # right-view proxies (<id>.png; task=proxies task.right=true), needed by right=true
 right_mirror: false  # right view: the right image as it is (the authors' code); true: mirrored in, result mirrored back
-channels_last: true  # on the CPU, the network's convolutions in channels-last layout (~1.25x faster here; maps equal to ~1e-6 px)
+channels_last: true  # on the CPU, the network's weights channels-last, the layout its convolutions run fastest in (benchmarks/consensus.py); maps equal to ~1e-6 px

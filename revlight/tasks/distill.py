@@ -50,7 +50,7 @@ class DistillModule(L.LightningModule):
             result does not depend on which process or run computes it.
         right, right_mirror: see the module docstring.
         channels_last: on the CPU, hold the network's weights channels-last, so its
-            convolutions run in that layout (about 1.25x faster inference on the CPU; the
+            convolutions run in that layout (faster there, ``benchmarks/consensus.py``; the
             maps differ from the default layout's by float rounding, ~1e-6 px).
     """
 
