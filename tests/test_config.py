@@ -115,13 +115,14 @@ def _odd_at_least(x: float) -> int:
 
 
 def test_synth_carries_the_method_constants_scaled_to_its_width():
-    """conf/data/synth.yaml's scale block follows the rule docs/data.md states: windows in
-    proportion to the width, rounded up to an odd side; gamma in proportion to the width."""
+    """conf/data/synth.yaml's scale block follows the rules docs/data.md states: windows in
+    proportion to the width, rounded up to an odd side; gamma as at KITTI (chosen by
+    measurement: the variance threshold acts against D1's 3 px, which is not scaled)."""
     cfg = revlight.compose(["task=distill", "data=synth", "consensus=arc", "filter=wild"])
     ratio = cfg.data.width / KITTI_WIDTH
     assert cfg.data.scale.wild_window == _odd_at_least(KITTI_CONSTANTS["wild_window"] * ratio)
     assert cfg.data.scale.apkr_window == _odd_at_least(KITTI_CONSTANTS["apkr_window"] * ratio)
-    assert cfg.data.scale.gamma == pytest.approx(KITTI_CONSTANTS["gamma"] * ratio, abs=0.005)
+    assert cfg.data.scale.gamma == KITTI_CONSTANTS["gamma"]
     # and the components read them
     for key in ("med_window", "da_window", "ds_window"):
         assert cfg.filter[key] == cfg.data.scale.wild_window
@@ -140,7 +141,10 @@ def test_other_datasets_keep_kittis_constants(data):
 
 def test_explicit_settings_override_the_dataset_scale():
     cfg = revlight.compose(["task=distill", "data=synth", "consensus=arc", "filter=wild",
-                            "filter.da_window=7", "consensus.gamma=2.5", "data.scale.wild_window=3"])
+                            "filter.da_window=7", "consensus.gamma=2.5", "data.scale.wild_window=3",
+                            "data.scale.gamma=1.0"])
     assert cfg.filter.da_window == 7 and cfg.filter.ds_window == 3 and cfg.consensus.gamma == 2.5
+    scaled = revlight.compose(["task=distill", "data=synth", "consensus=rc", "data.scale.gamma=1.0"])
+    assert scaled.consensus.gamma == 1.0
     # presets without a threshold stay without one
     assert revlight.compose(["task=distill", "data=synth", "consensus=r"]).consensus.gamma is None

@@ -21,7 +21,7 @@ loader:
 scale:               # the method's constants at this resolution (384 px, 0.31 of KITTI's 1242; docs/data.md)
   wild_window: 5     # WILD's DA, DS and MED window side (11 px at KITTI's width)
   apkr_window: 9     # WILD's APKR window side (25 px at KITTI's width)
-  gamma: 0.93        # the consensus's variance threshold, px^2 (3 at KITTI's width)
+  gamma: 3.0         # the consensus's variance threshold, px^2: KITTI's, unchanged (measured: 0.93 and 0.29 keep too few pixels)
 schedule:            # training lengths of the pipeline's stages, sized for a 2-core CPU
   train_frames: 40   # training-split frames the stages use (the consensus of both views costs ~6 s a frame here)
   mcn_steps: 400     # MCN training steps (0.7-1.5 s each at width 0.25), or
