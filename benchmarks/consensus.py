@@ -144,13 +144,10 @@ def main() -> None:
     print("|:--|--:|--:|--:|--:|--:|")
     print(f"| disk (N single inferences via PNG) | {disk['seconds']:.2f} | "
           f"{60 / disk['seconds']:.2f} | 1.00 | {args.n} | {disk['mb']:.0f} |")
-    print(f"| streaming (batch {args.batch}) | {stream['seconds']:.2f} | "
-          f"{60 / stream['seconds']:.2f} | {disk['seconds'] / stream['seconds']:.2f} | 0 | "
-          f"{stream['mb']:.0f} |")
-    fast = rows["streaming-cl"]
-    print(f"| streaming, channels-last weights | {fast['seconds']:.2f} | "
-          f"{60 / fast['seconds']:.2f} | {disk['seconds'] / fast['seconds']:.2f} | 0 | "
-          f"{fast['mb']:.0f} |")
+    for label, row in ((f"streaming (batch {args.batch})", stream),
+                       ("streaming, channels-last weights", rows["streaming-cl"])):
+        print(f"| {label} | {row['seconds']:.2f} | {60 / row['seconds']:.2f} | "
+              f"{disk['seconds'] / row['seconds']:.2f} | 0 | {row['mb']:.0f} |")
 
 
 if __name__ == "__main__":

@@ -106,14 +106,15 @@ def main() -> None:
         rows[name] = stage(name, ["task=distill", *data, *net, proxies, f"ckpt={model}",
                                   f"consensus={row}", *n, *args.distill_option,
                                   f"output_dir={out / ('distill_' + row)}"])
-    extra = {f"arc_p{float(p):g}": float(p) for p in args.arc_p.split(",") if p}
-    for folder, p in extra.items():
-        model = out / "mcn_r" / "checkpoints" / "last.ckpt"
-        rows[f"MCN-BM/W-ARC (p {p:g})"] = stage(
-            f"MCN-BM/W-ARC (p {p:g})",
-            ["task=distill", *data, *net, proxies, f"ckpt={model}", "consensus=arc",
-             f"consensus.n={args.n}", *args.distill_option, f"consensus.p={p}",
-             f"output_dir={out / ('distill_' + folder)}"])
+    # the -ARC row again at other inference p: folder suffix -> (row name, p)
+    extra = {f"arc_p{float(p):g}": (f"MCN-BM/W-ARC (p {float(p):g})", float(p))
+             for p in args.arc_p.split(",") if p}
+    model = out / "mcn_r" / "checkpoints" / "last.ckpt"
+    for folder, (name, p) in extra.items():
+        rows[name] = stage(name, ["task=distill", *data, *net, proxies, f"ckpt={model}",
+                                  "consensus=arc", f"consensus.n={args.n}",
+                                  *args.distill_option, f"consensus.p={p}",
+                                  f"output_dir={out / ('distill_' + folder)}"])
 
     learnt = f" (trained on {args.train_frames})" if more_frames else ""
     options = f"; {' '.join(args.mcn_option)}" if args.mcn_option else ""
@@ -133,8 +134,7 @@ def main() -> None:
         print("| proxies | gamma | density Noc | d1 Noc | epe Noc | D1 All |")
         print("|:--|--:|--:|--:|--:|--:|")
         for row in consensus_rows:
-            name = (f"MCN-BM/W-ARC (p {extra[row]:g})" if row in extra
-                    else f"MCN-BM/W-{row.upper()}")
+            name = extra[row][0] if row in extra else f"MCN-BM/W-{row.upper()}"
             curve = threshold_curve(revlight.compose(data).data, out / f"distill_{row}", gammas)
             rows[name]["gammas"] = curve
             for gamma, res in curve.items():

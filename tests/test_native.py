@@ -233,8 +233,9 @@ def test_the_configs_pass_native_through(tmp_path):
 
 def test_the_pool_threads_start_no_thread_team_of_their_own():
     """The kernels' pool threads run no torch op: one that parallelises there starts a second
-    OpenMP team, and the main thread's torch work then ran up to 1.9x slower for the rest of
-    the process (a pipeline's MCN and stereo trainings after its BM/W proxies)."""
+    OpenMP team, and the main thread's torch work then runs slower for the rest of the
+    process (a pipeline's MCN and stereo trainings after its BM/W proxies)."""
+    import os
     import subprocess
     import sys
     import textwrap
@@ -257,5 +258,5 @@ def test_the_pool_threads_start_no_thread_team_of_their_own():
         print(threads() - before)
     """)
     done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
-                          check=True, env={**__import__("os").environ, "OMP_NUM_THREADS": "2"})
+                          check=True, env={**os.environ, "OMP_NUM_THREADS": "2"})
     assert int(done.stdout.split()[-1]) == 1  # the pool's one thread, nothing more

@@ -4,10 +4,10 @@ name: wild  # registered filter
 measures: [da, ds, lrc, apkr, dsm, uc, med]  # the authors' set; dsm needs self_cost_min (bm has it)
 top: 0.4  # share of the pixels each non-binary measure (da, ds, apkr, dsm) marks, per image
 tolerance: 1.0  # LRC and MED tolerance, pixels
-med_window: ${oc.select:data.scale.wild_window,11}  # MED window side (odd) (the dataset's data.scale.wild_window where it sets one)
-da_window: ${oc.select:data.scale.wild_window,11}  # DA window side (odd) (the dataset's data.scale.wild_window where it sets one)
-ds_window: ${oc.select:data.scale.wild_window,11}  # DS window side (odd) (the dataset's data.scale.wild_window where it sets one)
-apkr_window: ${oc.select:data.scale.apkr_window,25}  # APKR window side (odd) (the dataset's data.scale.apkr_window where it sets one)
+med_window: ${oc.select:data.scale.wild_window,11}  # MED window side (odd; the dataset's data.scale.wild_window where it sets one)
+da_window: ${oc.select:data.scale.wild_window,11}  # DA window side (odd; the dataset's data.scale.wild_window where it sets one)
+ds_window: ${oc.select:data.scale.wild_window,11}  # DS window side (odd; the dataset's data.scale.wild_window where it sets one)
+apkr_window: ${oc.select:data.scale.apkr_window,25}  # APKR window side (odd; the dataset's data.scale.apkr_window where it sets one)
 apkr_mode: authors  # authors: each window pixel's costs read at the centre pixel's c1 and c2m candidates (the program); own: the box sum of each pixel's own peak ratio (Kim et al.'s average peak ratio)
 ties: first  # first: a top share is exactly floor(top * N) + 1 pixels, ties in raster order, and UC keeps the leftmost of tied matches (the program); all: every tied pixel is kept (no raster-order bias)
 med_border: replicate  # replicate: MED's median of the 8-bit map with replicated borders (OpenCV's medianBlur, the program); valid: the median of the window's in-image pixels

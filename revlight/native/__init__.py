@@ -203,8 +203,8 @@ def _parallel(job, parts: list) -> list:
 
     A job must not run torch operations: a torch op that parallelises (a fill, arithmetic)
     on a pool thread starts a second OpenMP team in the process, and every later torch op
-    of the main thread then ran up to 1.9x slower (PSMNet's training step: 0.9 s -> 1.7 s,
-    after one BM/W). Jobs take their scratch from :func:`_scratch` (numpy) instead."""
+    of the main thread then runs slower (the pipeline's trainings after BM/W;
+    ``docs/benchmarks.md``). Jobs take their scratch from :func:`_scratch` (numpy) instead."""
     global _pool
     if len(parts) <= 1:
         return [job(part) for part in parts]
