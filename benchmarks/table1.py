@@ -5,7 +5,11 @@ split: BM/W and SGM/L proxies (``task=proxies``), an MCN trained on the BM/W pro
 random input sampling and one without (``task=train_mcn``; on the first ``--train-frames``
 frames' BM/W proxies, by default the same frames), and the MCN rows of Table 1
 through ``task=distill``: plain (one inference from all of D', the MCN trained without R),
--R (one inference from a random subset), -RC, -AC and -ARC (50 inferences, variance < 3).
+-R (one inference from a random subset), -RC, -AC and -ARC (50 inferences, variance < 3);
+the row ``sgml_arc`` is MCN-SGM/L-ARC: an MCN trained on the SGM/L proxies and its consensus,
+both at input-point probability ``--sgml-p`` (the paper's 1/200 for SGM/L). BM/W and SGM/L
+also write right-view proxies, and -ARC also the right-view consensus (``consensus_right/``),
+the labels of the stereo network's flip-and-swap in ``benchmarks/table3.py``.
 Prints one row per generator (density and Table 1's error columns on Noc and All) and writes
 everything under ``--out`` (reruns reuse finished stages: the tasks resume), with pictures of
 the first ``--pictures`` frames (each generator's map beside its error) in ``<out>/pictures``.
@@ -25,6 +29,8 @@ from pathlib import Path
 
 #: The rows that take the consensus of several inferences (N = --n, variance threshold).
 CONSENSUS_ROWS = ("rc", "ac", "arc")
+#: Row -> its name in the table, where it is not MCN-BM/W-<ROW>.
+ROW_NAMES = {"plain": "MCN-BM/W", "sgml_arc": "MCN-SGM/L-ARC"}
 
 
 def main() -> None:
@@ -42,7 +48,10 @@ def main() -> None:
     parser.add_argument("--p", type=float, default=0.001,
                         help="input-point probability while training (paper 1/1000, code 0.05)")
     parser.add_argument("--n", type=int, default=50, help="inferences of the consensus rows")
-    parser.add_argument("--rows", default="plain,r,rc,ac,arc", help="MCN rows to distill")
+    parser.add_argument("--rows", default="plain,r,rc,ac,arc",
+                        help="MCN rows to distill: plain, r, rc, ac, arc, sgml_arc")
+    parser.add_argument("--sgml-p", type=float, default=0.005,
+                        help="training and inference input-point probability of the sgml_arc row")
     parser.add_argument("--pictures", type=int, default=4,
                         help="frames drawn to <out>/pictures (every generator's map and error)")
     parser.add_argument("--arc-p", default="",
@@ -80,44 +89,69 @@ def main() -> None:
     # Right-view proxies too: the MCN's right-view samples and right head learn from them.
     rows["BM/W"] = stage("BM/W", ["task=proxies", *data, "task.right=true",
                                   f"output_dir={out / 'bmw'}"])
-    rows["SGM/L"] = stage("SGM/L", ["task=proxies", *data, "matcher=sgm", "filter=lrc",
-                                    f"output_dir={out / 'sgml'}"])
-    proxies = f"proxies={out / 'bmw' / 'proxies'}"
-    train_data, train_folder = data, out / "bmw"
-    more_frames = args.train_frames is not None and args.train_frames != args.frames
-    if more_frames:
-        train_data = [f"data.limit={args.train_frames}", *dataset]
-        stage("BM/W (MCN training)", ["task=proxies", *train_data, "task.right=true",
-                                      f"output_dir={out / 'bmw_train'}"])
-        train_folder = out / "bmw_train"
-    train = ["task=train_mcn", *train_data, *net, f"proxies={train_folder / 'proxies'}",
-             f"task.proxies_right={train_folder / 'proxies_right'}", "logger=none",
-             f"trainer.max_steps={args.steps}", "trainer.max_epochs=-1", f"task.lr={args.lr}",
-             f"task.p={args.p}", "task.val_frames=0", *args.mcn_option]
+    sgml = ["matcher=sgm", "filter=lrc", "task.right=true"]
+    rows["SGM/L"] = stage("SGM/L", ["task=proxies", *data, *sgml, f"output_dir={out / 'sgml'}"])
     wanted = args.rows.split(",")
-    if any(r != "plain" for r in wanted):
-        stage("train MCN (R)", [*train, "consensus.random_sampling=true", f"output_dir={out / 'mcn_r'}"])
+    unknown = set(wanted) - {"plain", "r", *CONSENSUS_ROWS, "sgml_arc"}
+    if unknown:
+        raise SystemExit(f"unknown rows {sorted(unknown)}; known: plain, r, rc, ac, arc, sgml_arc")
+    more_frames = args.train_frames is not None and args.train_frames != args.frames
+    train_data = [f"data.limit={args.train_frames}", *dataset] if more_frames else data
+
+    def train(source: str, p: float) -> list[str]:
+        """The MCN training overrides on ``source``'s proxies (bmw or sgml) at input-point p."""
+        folder = out / source
+        if more_frames:
+            folder = out / f"{source}_train"
+            stage(f"{source} (MCN training)", ["task=proxies", *train_data, "task.right=true",
+                                               *(sgml if source == "sgml" else []),
+                                               f"output_dir={folder}"])
+        return ["task=train_mcn", *train_data, *net, f"proxies={folder / 'proxies'}",
+                f"task.proxies_right={folder / 'proxies_right'}", "logger=none",
+                f"trainer.max_steps={args.steps}", "trainer.max_epochs=-1", f"task.lr={args.lr}",
+                f"task.p={p}", "task.val_frames=0", *args.mcn_option]
+
+    if any(r in ("r", *CONSENSUS_ROWS) for r in wanted):
+        stage("train MCN (R)", [*train("bmw", args.p), "consensus.random_sampling=true",
+                                f"output_dir={out / 'mcn_r'}"])
     if "plain" in wanted:
-        stage("train MCN (no R)", [*train, "consensus=plain", f"output_dir={out / 'mcn_plain'}"])
+        stage("train MCN (no R)", [*train("bmw", args.p), "consensus=plain",
+                                   f"output_dir={out / 'mcn_plain'}"])
+    if "sgml_arc" in wanted:
+        stage("train MCN (SGM/L, R)", [*train("sgml", args.sgml_p), "consensus.random_sampling=true",
+                                       f"output_dir={out / 'mcn_sgml'}"])
+    proxies = f"proxies={out / 'bmw' / 'proxies'}"
     for row in wanted:
-        model = out / ("mcn_plain" if row == "plain" else "mcn_r") / "checkpoints" / "last.ckpt"
+        model = {"plain": "mcn_plain", "sgml_arc": "mcn_sgml"}.get(row, "mcn_r")
+        model = f"ckpt={out / model / 'checkpoints' / 'last.ckpt'}"
+        if row == "sgml_arc":
+            rows["MCN-SGM/L-ARC"] = stage("MCN-SGM/L-ARC", [
+                "task=distill", *data, *net, f"proxies={out / 'sgml' / 'proxies'}", model,
+                "consensus=arc", f"consensus.n={args.n}", *args.distill_option,
+                f"consensus.p={args.sgml_p}", f"output_dir={out / 'distill_sgml_arc'}"])
+            continue
         n = [f"consensus.n={args.n}"] if row in CONSENSUS_ROWS else []
-        name = "MCN-BM/W" + ("" if row == "plain" else f"-{row.upper()}")
-        rows[name] = stage(name, ["task=distill", *data, *net, proxies, f"ckpt={model}",
-                                  f"consensus={row}", *n, *args.distill_option,
+        # -ARC's right view too: the right-view consensus Table 3's flip-and-swap learns from
+        right = (["task.right=true", f"task.proxies_right={out / 'bmw' / 'proxies_right'}"]
+                 if row == "arc" else [])
+        name = ROW_NAMES.get(row, f"MCN-BM/W-{row.upper()}")
+        rows[name] = stage(name, ["task=distill", *data, *net, proxies, model, f"consensus={row}",
+                                  *n, *args.distill_option, *right,
                                   f"output_dir={out / ('distill_' + row)}"])
     # the -ARC row again at other inference p: folder suffix -> (row name, p)
     extra = {f"arc_p{float(p):g}": (f"MCN-BM/W-ARC (p {float(p):g})", float(p))
              for p in args.arc_p.split(",") if p}
-    model = out / "mcn_r" / "checkpoints" / "last.ckpt"
+    model = f"ckpt={out / 'mcn_r' / 'checkpoints' / 'last.ckpt'}"
     for folder, (name, p) in extra.items():
-        rows[name] = stage(name, ["task=distill", *data, *net, proxies, f"ckpt={model}",
+        rows[name] = stage(name, ["task=distill", *data, *net, proxies, model,
                                   "consensus=arc", f"consensus.n={args.n}",
                                   *args.distill_option, f"consensus.p={p}",
                                   f"output_dir={out / ('distill_' + folder)}"])
 
     learnt = f" (trained on {args.train_frames})" if more_frames else ""
     options = f"; {' '.join(args.mcn_option)}" if args.mcn_option else ""
+    if "sgml_arc" in wanted:
+        options += f"; MCN-SGM/L-ARC trained and distilled at p {args.sgml_p}"
     print(f"\n{args.frames} synthetic training frames; MCN{learnt}: monoResMatch width {args.net_width}, "
           f"{args.steps} steps, lr {args.lr}, training p {args.p}{options}; consensus n = {args.n}\n")
     cols = ("density", "d1", "epe", "bad1")
@@ -128,13 +162,13 @@ def main() -> None:
         print(f"| {name} | " + " | ".join(f"{noc[c]:.2f}" for c in cols)
               + f" | {all_['d1']:.2f} | {times.get(name, 0):.0f} |")
     gammas = [float(g) for g in args.gammas.split(",") if g]
-    consensus_rows = [r for r in wanted if r in CONSENSUS_ROWS] + list(extra)
+    consensus_rows = [r for r in wanted if r in (*CONSENSUS_ROWS, "sgml_arc")] + list(extra)
     if gammas and consensus_rows:
         print("\nThe consensus rows at lower variance thresholds (from the saved variance maps):\n")
         print("| proxies | gamma | density Noc | d1 Noc | epe Noc | D1 All |")
         print("|:--|--:|--:|--:|--:|--:|")
         for row in consensus_rows:
-            name = extra[row][0] if row in extra else f"MCN-BM/W-{row.upper()}"
+            name = extra[row][0] if row in extra else ROW_NAMES.get(row, f"MCN-BM/W-{row.upper()}")
             curve = threshold_curve(revlight.compose(data).data, out / f"distill_{row}", gammas)
             rows[name]["gammas"] = curve
             for gamma, res in curve.items():
@@ -142,7 +176,7 @@ def main() -> None:
                       f"| {res['noc']['epe']:.2f} | {res['all']['d1']:.2f} |")
     (out / "table1.json").write_text(json.dumps(rows, indent=2) + "\n")
     folders = {"BM/W": out / "bmw" / "proxies", "SGM/L": out / "sgml" / "proxies"}
-    folders.update({"MCN-BM/W" + ("" if r == "plain" else f"-{r.upper()}"): out / f"distill_{r}" / "consensus"
+    folders.update({ROW_NAMES.get(r, f"MCN-BM/W-{r.upper()}"): out / f"distill_{r}" / "consensus"
                     for r in wanted})
     split = Path(revlight.compose(data).data.root) / "training"
     pictures = draw(split, folders, out / "pictures", args.pictures)

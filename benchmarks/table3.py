@@ -4,7 +4,10 @@ Trains ``--backbone`` through ``task=train_stereo`` on the first ``--frames`` fr
 synthetic training split from each supervision: PHOTO (image reconstruction, no proxies),
 BM/W and SGM/L proxies and the MCN-BM/W-ARC consensus, the proxy folders that
 ``benchmarks/table1.py`` wrote under ``--table1`` (run it first, with the same ``--frames``),
-then scores each network on the testing split (``task=evaluate``). Prints one row per
+then scores each network on the testing split (``task=evaluate``). As the authors' stereo
+training, each pair is flipped and swapped with probability ``--flip-p`` (0.5): the mirrored
+right image becomes the reference, supervised by the right-view labels table1.py writes beside
+the left ones (``proxies_right/``, ``consensus_right/``; PHOTO needs none). Prints one row per
 supervision: the training proxies against the ground truth (density, Noc D1) and the
 network's error on the testing split. Everything is written under ``--out``; reruns resume.
 
@@ -44,6 +47,8 @@ def main() -> None:
     parser.add_argument("--data-option", action="append", default=[], metavar="KEY=VALUE",
                         help="a data override for training and testing, e.g. data.textures=rich "
                              "(repeatable; give benchmarks/table1.py the same)")
+    parser.add_argument("--flip-p", type=float, default=0.5,
+                        help="flip-and-swap probability (the authors' 0.5; 0: the pairs as they are)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the trainings")
     parser.add_argument("--out", default="outputs/table3")
     args = parser.parse_args()
@@ -63,13 +68,21 @@ def main() -> None:
                 raise SystemExit(f"{folder / source[1]}: not found; run benchmarks/table1.py "
                                  f"--out {table1} first")
             supervision = [f"proxies={folder / source[1]}"]
+            right = folder / f"{source[1]}_right"
+            if args.flip_p > 0:
+                if not right.is_dir():
+                    raise SystemExit(f"{right}: not found, and flip-and-swap needs it; run "
+                                     f"benchmarks/table1.py --out {table1} again (it writes the "
+                                     "right view), or give --flip-p 0")
+                supervision.append(f"task.proxies_right={right}")
             train_metrics = json.loads((folder / "metrics.json").read_text())
         start = time.perf_counter()
         run(revlight.compose([
             "task=train_stereo", f"backbone={args.backbone}", *supervision,
             f"data.limit={args.frames}", "data.split=training", *args.data_option, "logger=none",
             f"trainer.max_steps={args.steps}", "trainer.max_epochs=-1", f"task.crop=[{crop[0]},{crop[1]}]",
-            f"task.lr={args.lr}", "task.lr_milestones=[1000000]", f"seed={args.seed}",
+            f"task.lr={args.lr}", "task.lr_milestones=[1000000]", f"task.flip_p={args.flip_p}",
+            f"seed={args.seed}",
             f"output_dir={out / tag}"]))
         seconds = time.perf_counter() - start
         test = run(revlight.compose([
@@ -79,7 +92,8 @@ def main() -> None:
         print(f"[{name}: trained in {seconds:.0f} s]", flush=True)
 
     print(f"\n{args.backbone}, {args.steps} steps on {crop[0]} x {crop[1]} crops of {args.frames} "
-          f"synthetic training frames; scored on the testing split\n")
+          f"synthetic training frames, flip-and-swap p {args.flip_p:g}, seed {args.seed}; "
+          "scored on the testing split\n")
     print("| supervision | proxy density Noc | proxy D1 Noc | test D1 Noc | test EPE Noc | "
           "test D1 All | train seconds |")
     print("|:--|--:|--:|--:|--:|--:|--:|")
