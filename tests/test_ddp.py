@@ -1,12 +1,14 @@
-"""trainer=ddp: two CPU processes (gloo) for train_stereo and distill, launched by Lightning
-from the command line; each frame is computed once, by one process, and the outputs equal a
-single-process run's."""
+"""trainer=ddp: two CPU processes (gloo) for train_stereo and the per-frame tasks (proxies,
+distill, predict, evaluate), launched by Lightning from the command line; each frame is
+computed once, by one process, and the outputs and metrics equal a single-process run's."""
 
 from __future__ import annotations
 
+import json
 import re
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 import torch
@@ -17,6 +19,42 @@ from revlight.app import run
 DATA = ["data.n_train=5", "data.n_test=1", "data.height=64", "data.width=128",
         "data.max_disp=32", "data.split=training", "data.loader.num_workers=0"]
 DDP = ["trainer=ddp", "trainer.devices=2", "trainer.accelerator=cpu"]
+
+
+def one_thread(overrides):
+    """One run in this process with one thread, as each of the two processes on this 2-core
+    machine gets: float sums in the convolutions then run in the same order, and the files
+    can be compared byte for byte."""
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        return run(revlight.compose([*overrides, "trainer.accelerator=cpu"]))
+    finally:
+        torch.set_num_threads(threads)
+
+
+def counts(what, stderr):
+    """(computed, kept) per process, from the per-frame tasks' log lines."""
+    return {int(rank): (int(done), int(kept)) for done, kept, rank in re.findall(
+        what + r": (\d+) frames computed, (\d+) kept from an earlier run \(process (\d) of 2\)",
+        stderr)}
+
+
+def same_files(one: Path, two: Path, names: list[str]) -> None:
+    a, b = sorted(one.iterdir()), sorted(two.iterdir())
+    assert [p.name for p in b] == [p.name for p in a] == names
+    assert all(x.read_bytes() == y.read_bytes() for x, y in zip(a, b))
+
+
+def same_metrics(one: Path, two: Path) -> None:
+    """Equal metrics: sums over two processes' frames, equal up to the order of the sums."""
+    a, b = (json.loads((d / "metrics.json").read_text()) for d in (one, two))
+    assert a.keys() == b.keys()
+    for region in a:
+        assert b[region] == pytest.approx(a[region], rel=1e-9, abs=1e-9), region
+
+
+FRAMES = [f"{i:06d}_10.png" for i in range(5)]
 
 
 def cli(*overrides):
@@ -44,26 +82,13 @@ def test_ddp_distill_splits_the_frames_between_two_processes(mcn):
     common = ["task=distill", *data, "completion.width=0.25", f"proxies={root / 'bmw' / 'proxies'}",
               f"ckpt={root / 'mcn' / 'checkpoints' / 'last.ckpt'}", "consensus=arc",
               "consensus.n=4", "consensus.batch=2"]
-    # One thread, as each of the two processes on this 2-core machine gets: float sums in the
-    # convolutions then run in the same order, and the files can be compared byte for byte.
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    try:
-        run(revlight.compose([*common, "trainer.accelerator=cpu", f"output_dir={root / 'one'}"]))
-    finally:
-        torch.set_num_threads(threads)
+    one_thread([*common, f"output_dir={root / 'one'}"])
     done = cli(*common, *DDP, f"output_dir={root / 'two'}")
     # 5 frames: process 0 computes 3, process 1 computes 2, none twice
-    counts = {int(rank): int(n) for n, rank in re.findall(
-        r"distill: (\d+) frames computed, 0 kept from an earlier run \(process (\d) of 2\)",
-        done.stderr)}
-    assert counts == {0: 3, 1: 2}, done.stderr[-3000:]
+    assert counts("distill", done.stderr) == {0: (3, 0), 1: (2, 0)}, done.stderr[-3000:]
     for kind in ("consensus", "variance"):
-        one = sorted((root / "one" / kind).iterdir())
-        two = sorted((root / "two" / kind).iterdir())
-        assert [p.name for p in two] == [p.name for p in one] == [f"{i:06d}_10.png" for i in range(5)]
         # per-frame seeds: the same files whichever process computed them
-        assert all(a.read_bytes() == b.read_bytes() for a, b in zip(one, two))
+        same_files(root / "one" / kind, root / "two" / kind, FRAMES)
     assert (root / "two" / "metrics.json").read_text() == (root / "one" / "metrics.json").read_text()
     assert done.stdout.count("consensus proxies of synth training (5 frames)") == 1
 
@@ -82,3 +107,53 @@ def test_ddp_train_stereo_splits_each_epoch_between_two_processes(mcn, tmp_path)
                                  max_disp=32)
     assert not net.training
     assert sorted(p.name for p in tmp_path.iterdir()) == ["checkpoints"]
+
+
+def test_ddp_proxies_split_the_frames_resume_and_sum_the_metrics(mcn):
+    root, data = mcn
+    common = ["task=proxies", *data, "task.right=true"]
+    one_thread([*common, f"output_dir={root / 'proxies_one'}"])
+    done = cli(*common, *DDP, f"output_dir={root / 'proxies_two'}")
+    assert counts("proxies", done.stderr) == {0: (3, 0), 1: (2, 0)}, done.stderr[-3000:]
+    for kind in ("proxies", "proxies_right"):
+        same_files(root / "proxies_one" / kind, root / "proxies_two" / kind, FRAMES)
+    same_metrics(root / "proxies_one", root / "proxies_two")
+    assert done.stdout.count("(5 frames: 5 written, 0 kept)") == 1, done.stdout
+    # a second run keeps every frame, in either process
+    again = cli(*common, *DDP, f"output_dir={root / 'proxies_two'}")
+    assert counts("proxies", again.stderr) == {0: (0, 3), 1: (0, 2)}, again.stderr[-3000:]
+    assert again.stdout.count("(5 frames: 0 written, 5 kept)") == 1, again.stdout
+
+
+@pytest.fixture(scope="module")
+def stereo(mcn):
+    root, data = mcn
+    out = root / "stereo"
+    run(revlight.compose(["task=train_stereo", *data, "backbone=stereodepth",
+                          "backbone.max_disp=32", "proxy=gt", "trainer.accelerator=cpu",
+                          "trainer.max_steps=2", "task.batch_size=1", "task.crop=[64,128]",
+                          "logger=none", f"output_dir={out}"]))
+    return ["backbone=stereodepth", "backbone.max_disp=32",
+            f"ckpt={out / 'checkpoints' / 'last.ckpt'}"]
+
+
+def test_ddp_predict_and_evaluate_split_the_frames_and_sum_the_metrics(mcn, stereo):
+    root, data = mcn
+    predict = ["task=predict", *data, *stereo]
+    one_thread([*predict, f"output_dir={root / 'predict_one'}"])
+    done = cli(*predict, *DDP, f"output_dir={root / 'predict_two'}")
+    assert counts("predict", done.stderr) == {0: (3, 0), 1: (2, 0)}, done.stderr[-3000:]
+    same_files(root / "predict_one" / "predictions", root / "predict_two" / "predictions", FRAMES)
+    assert done.stdout.count("5 prediction(s) written, 0 kept") == 1, done.stdout
+    # scoring a folder: each process scores its frames, the sums equal one process's
+    evaluate = ["task=evaluate", *data, f"predictions={root / 'predict_one' / 'predictions'}"]
+    one_thread([*evaluate, f"output_dir={root / 'evaluate_one'}"])
+    done = cli(*evaluate, *DDP, f"output_dir={root / 'evaluate_two'}")
+    assert counts("evaluate", done.stderr) == {0: (0, 3), 1: (0, 2)}, done.stderr[-3000:]
+    same_metrics(root / "evaluate_one", root / "evaluate_two")
+    assert done.stdout.count("synth training: 5 frames") == 1, done.stdout
+    # a checkpoint: each process predicts its frames first, then scores them
+    done = cli("task=evaluate", *data, *stereo, *DDP, f"output_dir={root / 'evaluate_ckpt'}")
+    assert counts("evaluate", done.stderr) == {0: (3, 0), 1: (2, 0)}, done.stderr[-3000:]
+    same_files(root / "predict_one" / "predictions", root / "evaluate_ckpt" / "predictions", FRAMES)
+    same_metrics(root / "evaluate_one", root / "evaluate_ckpt")

@@ -21,16 +21,14 @@ import zlib
 from pathlib import Path
 from typing import Any
 
-import lightning as L
 import torch
-from torch.utils.data import DataLoader
 
 from revlight.data import io
 from revlight.data.module import dataset_from_config
 from revlight.registry import build_from_config
 from revlight.tasks.common import output_dir, write_metrics
 from revlight.tasks.train_mcn import require_proxies
-from revlight.tasks.training import build_trainer
+from revlight.tasks.frames import FrameModule, predict_frames
 
 log = logging.getLogger("revlight")
 
@@ -38,7 +36,7 @@ log = logging.getLogger("revlight")
 VARIANCE_MAX = 65535 / 256
 
 
-class DistillModule(L.LightningModule):
+class DistillModule(FrameModule):
     """The predict step of ``task=distill``: one frame -> its consensus files.
 
     Args:
@@ -109,7 +107,7 @@ def distill(cfg: Any) -> dict[str, dict[str, float]] | None:
     """The task: consensus proxies of every frame of ``data``."""
     from revlight.completion.module import load_completion
     from revlight.metrics import format_table
-    from revlight.tasks.evaluate import evaluate_folder
+    from revlight.tasks.evaluate import score_folder
     from revlight.tasks.proxies import TABLE1_COLUMNS
 
     out = output_dir(cfg)
@@ -130,24 +128,17 @@ def distill(cfg: Any) -> dict[str, dict[str, float]] | None:
                                "task.right=true writes proxies_right/)")
         labels["proxies_right"] = str(folder)
     dataset = dataset_from_config(cfg.data, **labels)
-    loader = DataLoader(dataset, batch_size=1, num_workers=int(cfg.task.num_workers))
     module = DistillModule(net, consensus, out, bool(cfg.task.save_variance),
                            bool(cfg.task.overwrite), int(cfg.seed), right,
                            bool(cfg.task.get("right_mirror", False)),
                            bool(cfg.task.get("channels_last", True)))
-    trainer = build_trainer(cfg, out, logger=False, max_epochs=1)
-    results = trainer.predict(module, dataloaders=loader, return_predictions=True)
-    done = sum(r["done"] for r in results or [])
-    log.info("distill: %d frames computed, %d kept from an earlier run (process %d of %d)",
-             done, len(results or []) - done, trainer.global_rank, trainer.world_size)
-    # the other processes may still be writing their frames: wait for all before measuring
-    trainer.strategy.barrier("distill")
+    trainer, _, _ = predict_frames(cfg, module, dataset, out, "distill", int(cfg.task.num_workers))
     if not trainer.is_global_zero:
         return None
     print(f"consensus proxies of {dataset.name} {dataset.split} ({len(dataset)} frames) in "
           f"{out / 'consensus'}")
     if len(dataset) and "gt" in dataset[0]:
-        metrics = evaluate_folder(dataset, out / "consensus")
+        metrics = score_folder(dataset, out / "consensus")
         table = format_table(metrics, columns=TABLE1_COLUMNS)
         write_metrics(out, metrics, table)
         print(f"\n{table}")

@@ -3,7 +3,9 @@
 Reads ``predictions=DIR`` (``<id>.png``, 16-bit x256, 0 = invalid, one per sample of
 ``data.split``), and writes ``metrics.json`` and ``metrics.md`` under ``output_dir``, and
 prints the table. With ``task.save_viz=true`` it also writes, per frame, the colour-mapped
-prediction and the KITTI error image under ``output_dir/viz/``.
+prediction and the KITTI error image under ``output_dir/viz/``. It runs in Lightning's
+predict loop (``revlight.tasks.frames``): ``trainer=ddp trainer.devices=N`` split the frames
+between processes, and the metrics are summed over them (equal to a one-process run's).
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ from revlight.data.datasets.base import size_error
 from revlight.data.io import DataError
 from revlight.data.module import dataset_from_config
 from revlight.tasks.common import output_dir, progress, write_metrics
+from revlight.tasks.frames import FrameModule, predict_frames
 
 log = logging.getLogger("revlight")
 
@@ -35,49 +38,125 @@ def read_prediction(folder: Path, sample_id: str, size: tuple[int, int]) -> torc
     return torch.from_numpy(disparity)[None, None]
 
 
-def evaluate_folder(
-    dataset: Any, predictions: Path, out: Path | None = None, save_viz: bool = False,
-    per_image: bool = True, max_depth: float = 80.0,
-) -> dict[str, dict[str, float]]:
-    """Metrics of the predictions in ``predictions`` over every frame of ``dataset``.
+class EvaluateModule(FrameModule):
+    """The predict step of ``task=evaluate``: one frame's prediction -> metric updates.
 
-    Returns:
-        ``{region: {metric: value}}`` for regions ``all``, ``noc`` and ``obj`` where the
-        dataset has them; depth metrics join each region when the calibration is known.
+    The prediction is read from ``predictions/<id>.png``; with a ``model``, a frame without
+    one is predicted first (and written there). Each process updates its metrics with its own
+    frames; :meth:`compute` sums them over all processes.
+
+    Args:
+        predictions: the folder of ``<id>.png`` predictions.
+        calibrated: the dataset has focal length and baseline: depth metrics too.
+        regions: the dataset's disparity regions (``all`` and, where it has them, ``noc``,
+            ``obj``), which the depth metrics measure too.
+        model: the stereo network to run where a prediction is missing (None: an error).
+        out, save_viz: the task's output folder, and whether to write the pictures of
+            :func:`save_frame_viz` there.
+        per_image, max_depth: see :class:`revlight.metrics.DepthMetrics`.
+        sync: sum the metrics over the processes when computed (False: this process's
+            frames alone, as when one process scores every frame).
     """
-    from revlight.metrics import DepthMetrics, RegionMetrics
+
+    def __init__(self, predictions: Path, calibrated: bool, regions: tuple[str, ...] = ("all",),
+                 model: torch.nn.Module | None = None, out: Path | None = None,
+                 save_viz: bool = False, per_image: bool = True, max_depth: float = 80.0,
+                 sync: bool = True) -> None:
+        super().__init__()
+        from revlight.metrics import DepthMetrics, RegionMetrics
+
+        self.predictions, self.model, self.out, self.save_viz = predictions, model, out, save_viz
+        self.disparity = RegionMetrics(per_image=per_image, sync_on_compute=sync)
+        self.depth = torch.nn.ModuleDict(
+            {region: DepthMetrics(per_image=per_image, max_depth=max_depth, sync_on_compute=sync)
+             for region in regions} if calibrated else {})
+        if model is not None:
+            model.eval()
+
+    def predict_step(self, batch: dict[str, Any], batch_idx: int) -> dict[str, Any]:
+        meta = batch["meta"]
+        sample_id = meta["id"][0]
+        gt = batch["gt"]
+        gt_noc, obj = batch.get("gt_noc"), batch.get("obj")
+        done = False
+        if self.model is not None and not (self.predictions / f"{sample_id}.png").is_file():
+            from revlight.backbones.module import predict_pair
+
+            disparity = predict_pair(self.model, batch["left"], batch["right"])
+            io.write_disparity(self.predictions / f"{sample_id}.png",
+                               disparity[0, 0].float().cpu().numpy())
+            done = True
+        # measured as stored (1/256 px steps), whichever run wrote it
+        pred = read_prediction(self.predictions, sample_id, gt.shape[-2:]).to(gt.device)
+        self.disparity.update(pred, gt, gt_noc=gt_noc, obj=obj)
+        focal, baseline = float(meta["focal"][0]), float(meta["baseline"][0])
+        if focal > 0 and baseline > 0:
+            # the same regions as the disparity metrics: (ground truth, mask) of each
+            targets = {"all": (gt, None), "noc": (gt_noc, None), "obj": (gt, obj)}
+            for region, metric in self.depth.items():
+                target, mask = targets[region]
+                metric.update(pred, target, focal, baseline, region=mask)
+        if self.save_viz and self.out is not None:
+            save_frame_viz(self.out / "viz", sample_id, pred[0, 0].cpu().numpy(),
+                           gt[0, 0].cpu().numpy(),
+                           None if gt_noc is None else gt_noc[0, 0].cpu().numpy())
+        return {"id": sample_id, "done": done}
+
+    def compute(self) -> dict[str, dict[str, float]]:
+        """``{region: {metric: value}}`` over every process's frames (a collective call)."""
+        results = self.disparity.compute()
+        for region, metric in self.depth.items():
+            results[region].update(metric.compute())
+        return results
+
+
+def evaluation_module(dataset: Any, predictions: Path, **kwargs: Any) -> EvaluateModule:
+    """An :class:`EvaluateModule` for ``dataset``, its regions and calibration read off its
+    first frame; a dataset without ground truth is an error."""
+    first = dataset[0] if len(dataset) else {}
+    if "gt" not in first:
+        raise DataError(dataset.root, f"{dataset.name} split '{dataset.split}' has no "
+                                      f"ground truth to evaluate against")
+    regions = ("all", *(r for r, key in (("noc", "gt_noc"), ("obj", "obj")) if key in first))
+    meta = first["meta"]
+    calibrated = float(meta["focal"]) > 0 and float(meta["baseline"]) > 0
+    return EvaluateModule(predictions, calibrated, regions, **kwargs)
+
+
+def score_folder(dataset: Any, predictions: Path) -> dict[str, dict[str, float]]:
+    """The metrics of the predictions in ``predictions`` over every frame of ``dataset``, in
+    this process alone (no Trainer, no synchronisation: for a process that scores files the
+    others have written, as ``task=distill`` does after its frames)."""
+    from torch.utils.data import default_collate
 
     if not predictions.is_dir():
         raise DataError(predictions, "predictions folder not found")
-    # One process reads every file: no sync with other DDP processes (which may have exited).
-    disparity_metrics = RegionMetrics(per_image=per_image, sync_on_compute=False)
-    depth_metrics: dict[str, DepthMetrics] = {}
-    for sample in progress((dataset[i] for i in range(len(dataset))), len(dataset), "evaluate"):
-        meta = sample["meta"]
-        if "gt" not in sample:
-            raise DataError(dataset.root, f"{dataset.name} split '{dataset.split}' has no "
-                                          f"ground truth to evaluate against")
-        gt = sample["gt"][None]
-        gt_noc = sample["gt_noc"][None] if "gt_noc" in sample else None
-        obj = sample["obj"][None] if "obj" in sample else None
-        pred = read_prediction(predictions, meta["id"], gt.shape[-2:])
-        disparity_metrics.update(pred, gt, gt_noc=gt_noc, obj=obj)
-        if meta["focal"] > 0 and meta["baseline"] > 0:
-            # The same regions as the disparity metrics: (region, ground truth, mask).
-            for region, target, mask in (("all", gt, None), ("noc", gt_noc, None),
-                                         ("obj", gt, obj)):
-                if target is None or (region == "obj" and mask is None):
-                    continue
-                metric = depth_metrics.setdefault(region, DepthMetrics(
-                    per_image=per_image, max_depth=max_depth, sync_on_compute=False))
-                metric.update(pred, target, meta["focal"], meta["baseline"], region=mask)
-        if save_viz and out is not None:
-            save_frame_viz(out / "viz", meta["id"], pred[0, 0].numpy(), gt[0, 0].numpy(),
-                           None if gt_noc is None else gt_noc[0, 0].numpy())
-    results = disparity_metrics.compute()
-    for region, metric in depth_metrics.items():
-        results[region].update(metric.compute())
-    return results
+    module = evaluation_module(dataset, predictions, sync=False)
+    with torch.no_grad():
+        for i in progress(range(len(dataset)), len(dataset), "evaluate"):
+            module.predict_step(default_collate([dataset[i]]), i)
+    return module.compute()
+
+
+def evaluate_folder(
+    cfg: Any, dataset: Any, predictions: Path, out: Path, **kwargs: Any,
+) -> tuple[Any, dict[str, dict[str, float]]]:
+    """Metrics of the predictions in ``predictions`` over every frame of ``dataset``, the
+    frames split between ``cfg.trainer``'s processes.
+
+    Args:
+        kwargs: forwarded to :class:`EvaluateModule` (``model``, ``save_viz``, ...).
+
+    Returns:
+        The Trainer, and ``{region: {metric: value}}`` for regions ``all``, ``noc`` and
+        ``obj`` where the dataset has them; depth metrics join each region when the
+        calibration is known. Every process returns the same metrics.
+    """
+    if kwargs.get("model") is None and not predictions.is_dir():
+        raise DataError(predictions, "predictions folder not found")
+    module = evaluation_module(dataset, predictions, out=out, **kwargs)
+    trainer, _, _ = predict_frames(cfg, module, dataset, out, "evaluate")
+    return trainer, module.compute()
 
 
 def save_frame_viz(folder: Path, sample_id: str, pred: np.ndarray, gt: np.ndarray,
@@ -91,7 +170,7 @@ def save_frame_viz(folder: Path, sample_id: str, pred: np.ndarray, gt: np.ndarra
     io.write_image(folder / f"{sample_id}_error.png", error_image(pred, gt, gt_noc))
 
 
-def evaluate(cfg: Any) -> dict[str, dict[str, float]]:
+def evaluate(cfg: Any) -> dict[str, dict[str, float]] | None:
     """The task: evaluate ``predictions`` (a folder) on ``data`` and write the metrics."""
     from revlight.metrics import format_table
 
@@ -100,17 +179,17 @@ def evaluate(cfg: Any) -> dict[str, dict[str, float]]:
                                    "or ckpt=PATH (a stereo network to run first)")
     out = output_dir(cfg)
     dataset = dataset_from_config(cfg.data)
-    predictions = cfg.get("predictions")
+    predictions, model = cfg.get("predictions"), None
     if predictions is None:  # run the checkpoint's network first (resumable)
-        from revlight.tasks.predict import dataset_pairs, load_model, write_predictions
-        from revlight.tasks.proxies import resolve_device
+        from revlight.tasks.predict import load_model
 
-        device = resolve_device(cfg.task.device)
-        write_predictions(load_model(cfg).to(device), dataset_pairs(dataset), len(dataset), out,
-                          device)
-        predictions = out / "predictions"
-    results = evaluate_folder(dataset, Path(predictions), out, bool(cfg.task.save_viz),
-                              bool(cfg.task.per_image), float(cfg.task.max_depth))
+        model, predictions = load_model(cfg), out / "predictions"
+    trainer, results = evaluate_folder(cfg, dataset, Path(predictions), out, model=model,
+                                       save_viz=bool(cfg.task.save_viz),
+                                       per_image=bool(cfg.task.per_image),
+                                       max_depth=float(cfg.task.max_depth))
+    if not trainer.is_global_zero:
+        return None
     table = format_table(results)
     write_metrics(out, results, table)
     print(f"{dataset.name} {dataset.split}: {len(dataset)} frames, predictions "

@@ -6,13 +6,13 @@ right=FILE`` or the ``data`` split. Each pair is padded on the top and right to 
 multiple and the prediction cropped back; writes ``output_dir/predictions/<id>.png`` (16-bit,
 disparity x 256) atomically, and with ``task.save_viz`` the KITTI colour map as
 ``output_dir/viz/<id>.png``. Frames whose prediction exists are kept unless
-``task.overwrite``.
+``task.overwrite``. It runs in Lightning's predict loop (``revlight.tasks.frames``):
+``trainer=ddp trainer.devices=N`` split the frames between processes.
 """
 
 from __future__ import annotations
 
 import logging
-from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -22,8 +22,8 @@ from omegaconf import OmegaConf
 from revlight.data import io
 from revlight.data.datasets.base import size_error
 from revlight.data.io import DataError
-from revlight.tasks.common import output_dir, progress
-from revlight.tasks.proxies import resolve_device
+from revlight.tasks.common import output_dir
+from revlight.tasks.frames import FrameModule, predict_frames
 
 log = logging.getLogger("revlight")
 
@@ -50,65 +50,65 @@ def load_model(cfg: Any) -> torch.nn.Module:
 
 
 def _to_tensor(image: Any) -> torch.Tensor:
-    return torch.from_numpy(image).permute(2, 0, 1)[None].contiguous()
+    return torch.from_numpy(image).permute(2, 0, 1).contiguous()
 
 
-def file_pair(left: str, right: str) -> Iterator[tuple[str, torch.Tensor, torch.Tensor]]:
-    """The one pair ``left`` / ``right`` (files), checked for equal sizes."""
+def file_pair(left: str, right: str) -> list[dict[str, Any]]:
+    """The one pair ``left`` / ``right`` (files) as a frame, checked for equal sizes."""
     left_image, right_image = io.read_image(left), io.read_image(right)
     if left_image.shape != right_image.shape:
         raise size_error(Path(right), right_image.shape,
                          f"the left image {left} ({left_image.shape[1]}x{left_image.shape[0]})")
-    yield Path(left).stem, _to_tensor(left_image), _to_tensor(right_image)
+    return [{"left": _to_tensor(left_image), "right": _to_tensor(right_image),
+             "meta": {"id": Path(left).stem}}]
 
 
-def dataset_pairs(dataset: Any) -> Iterator[tuple[str, torch.Tensor, torch.Tensor]]:
-    """``(id, left, right)`` of every frame of ``dataset``, images 1 x 3 x H x W."""
-    for i in range(len(dataset)):
-        sample = dataset[i]
-        yield sample["meta"]["id"], sample["left"][None], sample["right"][None]
+class PredictModule(FrameModule):
+    """The predict step of ``task=predict``: one pair -> ``predictions/<id>.png``.
+
+    Args:
+        model: the stereo network (eval mode).
+        out: the task's output folder.
+        save_viz: also write the KITTI colour map, ``viz/<id>.png``.
+        overwrite: recompute frames whose prediction exists.
+    """
+
+    def __init__(self, model: torch.nn.Module, out: Path, save_viz: bool = False,
+                 overwrite: bool = False) -> None:
+        super().__init__()
+        self.model, self.out, self.save_viz, self.overwrite = model.eval(), out, save_viz, overwrite
+
+    def predict_step(self, batch: dict[str, Any], batch_idx: int) -> dict[str, Any]:
+        from revlight.backbones.module import predict_pair
+
+        sample_id = batch["meta"]["id"][0]
+        path = self.out / "predictions" / f"{sample_id}.png"
+        if path.is_file() and not self.overwrite:
+            return {"id": sample_id, "done": False}
+        disparity = predict_pair(self.model, batch["left"], batch["right"])[0, 0].float().cpu().numpy()
+        io.write_disparity(path, disparity)
+        if self.save_viz:
+            from revlight.viz import colorize_disparity
+
+            io.write_image(self.out / "viz" / f"{sample_id}.png", colorize_disparity(disparity))
+        return {"id": sample_id, "done": True}
 
 
-def write_predictions(model: torch.nn.Module, pairs: Any, total: int, out: Path,
-                      device: torch.device, save_viz: bool = False,
-                      overwrite: bool = False) -> tuple[int, int]:
-    """Predict every pair into ``out/predictions/<id>.png`` (resumable); returns the numbers
-    of predictions written and kept from an earlier run."""
-    from revlight.backbones.module import predict_pair
-
-    folder = out / "predictions"
-    written = kept = 0
-    with torch.no_grad():
-        for sample_id, left, right in progress(pairs, total, "predict"):
-            path = folder / f"{sample_id}.png"
-            if path.is_file() and not overwrite:
-                kept += 1
-                continue
-            disparity = predict_pair(model, left.to(device), right.to(device))[0, 0].float().cpu().numpy()
-            io.write_disparity(path, disparity)
-            if save_viz:
-                from revlight.viz import colorize_disparity
-
-                io.write_image(out / "viz" / f"{sample_id}.png", colorize_disparity(disparity))
-            written += 1
-    return written, kept
-
-
-def predict(cfg: Any) -> dict[str, Any]:
+def predict(cfg: Any) -> dict[str, Any] | None:
     """The task: predictions of ``ckpt`` for ``left``/``right`` or for ``data``."""
     out = output_dir(cfg)
-    device = resolve_device(cfg.task.device)
     if (cfg.get("left") is None) != (cfg.get("right") is None):
         raise ValueError("give both left=FILE and right=FILE, or neither (to predict data)")
-    model = load_model(cfg).to(device)
+    model = load_model(cfg)
     if cfg.get("left") is not None:
-        pairs, total = file_pair(cfg.left, cfg.right), 1
+        frames: Any = file_pair(cfg.left, cfg.right)
     else:
         from revlight.data.module import dataset_from_config
 
-        dataset = dataset_from_config(cfg.data)
-        pairs, total = dataset_pairs(dataset), len(dataset)
-    written, kept = write_predictions(model, pairs, total, out, device, bool(cfg.task.save_viz),
-                                      bool(cfg.task.overwrite))
+        frames = dataset_from_config(cfg.data)
+    module = PredictModule(model, out, bool(cfg.task.save_viz), bool(cfg.task.overwrite))
+    trainer, _, (written, kept) = predict_frames(cfg, module, frames, out, "predict")
+    if not trainer.is_global_zero:
+        return None
     print(f"{written} prediction(s) written, {kept} kept, in {out / 'predictions'}")
     return {"predictions": str(out / "predictions"), "written": written, "kept": kept}

@@ -5,7 +5,9 @@ whose file exists are kept (the run resumes) unless ``task.overwrite=true``. Wit
 ``task.right=true`` it also writes right-view proxies to ``output_dir/proxies_right/``, by
 running the source on the mirrored and swapped pair. Where the dataset has ground truth,
 the statistics of the paper's Table 1 (density, overlap, D1 and EPE on All and Noc) go to
-``metrics.json`` / ``metrics.md`` and are printed.
+``metrics.json`` / ``metrics.md`` and are printed. It runs in Lightning's predict loop
+(``revlight.tasks.frames``): ``trainer=ddp trainer.devices=N`` split the frames between
+processes; ``task.device`` picks the accelerator (``auto``: the ``trainer`` config's).
 """
 
 from __future__ import annotations
@@ -16,12 +18,12 @@ from typing import Any
 
 import torch
 from torch import Tensor
-from torch.utils.data import DataLoader
 
 from revlight.data import io
 from revlight.data.module import dataset_from_config
 from revlight.registry import build_from_config
-from revlight.tasks.common import output_dir, progress, write_metrics
+from revlight.tasks.common import output_dir, write_metrics
+from revlight.tasks.frames import FrameModule, predict_frames
 
 log = logging.getLogger("revlight")
 
@@ -35,10 +37,6 @@ def resolve_device(name: str) -> torch.device:
     return torch.device(name)
 
 
-def _to(batch: dict[str, Any], device: torch.device) -> dict[str, Any]:
-    return {k: v.to(device) if isinstance(v, Tensor) else v for k, v in batch.items()}
-
-
 def right_view(source: Any, batch: dict[str, Any]) -> Tensor:
     """Right-view proxies: the source on the mirrored, swapped pair, mirrored back."""
     swapped = {"left": batch["right"].flip(-1), "right": batch["left"].flip(-1),
@@ -46,50 +44,43 @@ def right_view(source: Any, batch: dict[str, Any]) -> Tensor:
     return source(swapped).flip(-1)
 
 
-def generate(
-    source: Any, dataset: Any, out: Path, overwrite: bool = False, right: bool = False,
-    device: torch.device | None = None, num_workers: int = 0,
-) -> dict[str, dict[str, float]] | None:
-    """Write the proxies of every frame of ``dataset`` under ``out`` (resumable).
+class ProxiesModule(FrameModule):
+    """The predict step of ``task=proxies``: one frame -> its proxy files.
 
-    Returns:
-        Table 1 statistics per region when the dataset has ground truth, else None.
+    Args:
+        source: the proxy source (``source(batch) -> B x 1 x H x W``).
+        out: the task's output folder.
+        overwrite, right: see the module docstring.
     """
-    from revlight.metrics import RegionMetrics
 
-    device = device or torch.device("cpu")
-    folders = {"proxy": out / "proxies"} | ({"proxy_right": out / "proxies_right"} if right
-                                             else {})
-    metrics = RegionMetrics()
-    has_gt = False
-    loader = DataLoader(dataset, batch_size=1, num_workers=num_workers)
-    done = skipped = 0
-    empty: list[str] = []
-    for batch in progress(loader, len(dataset), "proxies"):
+    def __init__(self, source: Any, out: Path, overwrite: bool = False, right: bool = False) -> None:
+        super().__init__()
+        from revlight.metrics import RegionMetrics
+
+        self.source, self.overwrite, self.right = source, overwrite, right
+        self.folders = {"proxy": out / "proxies"} | (
+            {"proxy_right": out / "proxies_right"} if right else {})
+        self.metrics = RegionMetrics()
+
+    def predict_step(self, batch: dict[str, Any], batch_idx: int) -> dict[str, Any]:
         sample_id = batch["meta"]["id"][0]
-        paths = {key: folder / f"{sample_id}.png" for key, folder in folders.items()}
-        if not overwrite and all(p.is_file() for p in paths.values()):
-            skipped += 1
-        else:
-            batch_dev = _to(batch, device)
-            io.write_disparity(paths["proxy"], source(batch_dev)[0, 0].float().cpu().numpy())
-            if right:
-                proxy_right = right_view(source, batch_dev)
+        paths = {key: folder / f"{sample_id}.png" for key, folder in self.folders.items()}
+        done = self.overwrite or not all(p.is_file() for p in paths.values())
+        if done:
+            # full precision whatever trainer.precision says: matching and filtering are
+            # exact integer and float32 algorithms, not a network to run in half precision
+            with torch.autocast(self.device.type, enabled=False):
+                proxy = self.source(batch)
+                proxy_right = right_view(self.source, batch) if self.right else None
+            io.write_disparity(paths["proxy"], proxy[0, 0].float().cpu().numpy())
+            if proxy_right is not None:
                 io.write_disparity(paths["proxy_right"], proxy_right[0, 0].float().cpu().numpy())
-            done += 1
         # measured as stored (1/256 px steps), so a resumed run reports the same figures
         proxy = torch.from_numpy(io.read_disparity(paths["proxy"]))[None, None]
-        if not (proxy > 0).any():
-            empty.append(sample_id)
         if "gt" in batch:
-            has_gt = True
-            metrics.update(proxy.float(), batch["gt"], gt_noc=batch.get("gt_noc"))
-    log.info("proxies: %d written, %d kept from an earlier run, in %s", done, skipped,
-             folders["proxy"])
-    if empty:
-        log.warning("%d frame(s) have no proxy at all (they will give no training signal): %s",
-                    len(empty), ", ".join(empty[:10]) + (" ..." if len(empty) > 10 else ""))
-    return metrics.compute() if has_gt else None
+            self.metrics.update(proxy.to(batch["gt"].device), batch["gt"],
+                                gt_noc=batch.get("gt_noc"))
+        return {"id": sample_id, "done": done, "empty": not bool((proxy > 0).any())}
 
 
 def proxies(cfg: Any) -> dict[str, dict[str, float]] | None:
@@ -99,12 +90,22 @@ def proxies(cfg: Any) -> dict[str, dict[str, float]] | None:
     out = output_dir(cfg)
     source = build_from_config("proxy", cfg.proxy)
     dataset = dataset_from_config(cfg.data)
-    results = generate(source, dataset, out, bool(cfg.task.overwrite), bool(cfg.task.right),
-                       resolve_device(cfg.task.device), int(cfg.task.num_workers))
-    print(f"proxies of {dataset.name} {dataset.split} ({len(dataset)} frames) in "
-          f"{out / 'proxies'}")
-    if results is not None:
-        table = format_table(results, columns=TABLE1_COLUMNS)
-        write_metrics(out, results, table)
+    module = ProxiesModule(source, out, bool(cfg.task.overwrite), bool(cfg.task.right))
+    trainer, results, (done, kept) = predict_frames(cfg, module, dataset, out, "proxies",
+                                      int(cfg.task.num_workers))
+    empty = [r["id"] for r in results if r["empty"]]
+    if empty:
+        log.warning("%d frame(s) have no proxy at all (they will give no training signal): %s",
+                    len(empty), ", ".join(empty[:10]) + (" ..." if len(empty) > 10 else ""))
+    # every process computes (a collective call): the sums of all processes' frames
+    has_gt = len(dataset) > 0 and "gt" in dataset[0]
+    metrics = module.metrics.compute() if has_gt else None
+    if not trainer.is_global_zero:
+        return None
+    print(f"proxies of {dataset.name} {dataset.split} ({len(dataset)} frames: {done} written, "
+          f"{kept} kept) in {out / 'proxies'}")
+    if metrics is not None:
+        table = format_table(metrics, columns=TABLE1_COLUMNS)
+        write_metrics(out, metrics, table)
         print(f"\n{table}")
-    return results
+    return metrics
