@@ -1,0 +1,57 @@
+"""Mixed precision (``trainer.precision``) for the MCN's and the stereo networks' training.
+
+On the CPU Lightning's ``bf16-mixed`` runs the same autocast path as ``16-mixed`` on CUDA:
+the networks' convolutions in half precision, the weights, losses and checkpoints in float32.
+"""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+import torch
+
+import revlight
+from revlight.app import run
+
+DATA = ["data.n_train=4", "data.n_test=1", "data.height=64", "data.width=128",
+        "data.max_disp=32", "data.split=training", "data.loader.num_workers=0"]
+
+
+@pytest.fixture(scope="module")
+def proxies(tmp_path_factory):
+    root = tmp_path_factory.mktemp("precision")
+    data = [f"data.root={root / 'data'}", *DATA]
+    run(revlight.compose(["task=proxies", *data, "task.right=true", f"output_dir={root / 'bmw'}"]))
+    return root, data
+
+
+def train(task, root, data, precision, name):
+    common = {
+        "train_mcn": ["completion.width=0.25", "task.val_frames=0", "data.loader.crop=[64,128]",
+                      f"task.proxies_right={root / 'bmw' / 'proxies_right'}"],
+        "train_stereo": ["backbone=stereodepth", "backbone.max_disp=32", "task.batch_size=1",
+                         "task.crop=[64,128]"],
+    }[task]
+    out = root / f"{task}_{name}"
+    result = run(revlight.compose([
+        f"task={task}", *data, *common, f"proxies={root / 'bmw' / 'proxies'}",
+        "trainer.accelerator=cpu", f"trainer.precision={precision}", "trainer.max_steps=2",
+        "logger=none", f"output_dir={out}"]))
+    state = torch.load(out / "checkpoints" / "last.ckpt", map_location="cpu",
+                       weights_only=True)["state_dict"]
+    return result, state
+
+
+@pytest.mark.parametrize("task", ["train_mcn", "train_stereo"])
+def test_mixed_precision_trains_in_half_precision_and_keeps_float32_weights(proxies, task):
+    root, data = proxies
+    full, _ = train(task, root, data, "32-true", "full")
+    mixed, state = train(task, root, data, "bf16-mixed", "mixed")
+    assert mixed["steps"] == 2
+    assert math.isfinite(mixed["train/loss"])
+    # the same seed and batches: the loss differs only by the half-precision arithmetic
+    assert mixed["train/loss"] != full["train/loss"]
+    assert mixed["train/loss"] == pytest.approx(full["train/loss"], rel=0.1)
+    weights = [v for v in state.values() if v.is_floating_point()]
+    assert weights and all(v.dtype == torch.float32 and torch.isfinite(v).all() for v in weights)
