@@ -567,6 +567,7 @@ def test_registered_under_their_names():
     assert isinstance(revlight.build("matcher", "sgm", max_disp=64, paths=4), SGM)
 
 
+@pytest.mark.cuda
 @pytest.mark.skipif(not CUDA, reason="CUDA is not available")
 @pytest.mark.parametrize("name", ["bm", "sgm"])
 def test_cuda_matches_cpu(name):

@@ -157,3 +157,21 @@ def test_ddp_predict_and_evaluate_split_the_frames_and_sum_the_metrics(mcn, ster
     assert counts("evaluate", done.stderr) == {0: (3, 0), 1: (2, 0)}, done.stderr[-3000:]
     same_files(root / "predict_one" / "predictions", root / "evaluate_ckpt" / "predictions", FRAMES)
     same_metrics(root / "evaluate_one", root / "evaluate_ckpt")
+
+
+def test_ddp_pipeline_runs_every_stage_in_both_processes(tmp_path):
+    # Every stage of an experiment, two processes: rank 0 alone locks and records the
+    # stages; one testing frame for two processes leaves one of them without a frame.
+    out = tmp_path / "out"
+    done = cli("+experiment=stereodepth_mcn_bmw", f"data.root={tmp_path / 'synth'}",
+               "data.n_train=4", "data.n_test=1", "data.height=64", "data.width=128",
+               "data.loader.num_workers=0", "data.loader.crop=[64,128]", "data.max_disp=48",
+               "matcher.max_disp=48", "data.schedule.mcn_steps=1", "data.schedule.mcn_width=0.25",
+               "data.schedule.stereo_steps=1", "data.schedule.stereo_crop=null", "consensus.n=2",
+               "logger=none", "test_data=null", *DDP, f"output_dir={out}")
+    stages = json.loads((out / "stages.json").read_text())
+    assert list(stages) == ["proxies", "train_mcn", "distill", "train_stereo", "evaluate"]
+    assert all((Path(s["folder"]) / "stage.json").is_file() for s in stages.values())
+    assert counts("evaluate", done.stderr) == {0: (1, 0), 1: (0, 0)}, done.stderr[-3000:]
+    assert done.stdout.count("stereodepth_mcn_bmw: proxies -> train_mcn") == 1, done.stdout
+    assert "noc" in json.loads((out / "metrics.json").read_text())

@@ -447,6 +447,7 @@ def test_fill_is_dense_and_keeps_valid_pixels():
                        torch.zeros_like(lone))
 
 
+@pytest.mark.cuda
 @pytest.mark.skipif(not torch.cuda.is_available(), reason="needs CUDA")
 def test_filters_on_cuda_match_cpu():
     matching = winner_take_all(VOLUME)

@@ -341,6 +341,7 @@ def test_format_table():
 # ---------------------------------------------------------------- CUDA
 
 
+@pytest.mark.cuda
 @pytest.mark.skipif(not torch.cuda.is_available(), reason="needs CUDA")
 def test_cuda_matches_cpu():
     pred, gt, region = random_batch(5, seed=6)

@@ -3,8 +3,8 @@
 ``task=proxies``, ``task=predict``, ``task=evaluate`` and ``task=distill`` each turn one frame
 into files (or metric updates). They run as a :class:`FrameModule` in ``trainer.predict``,
 so ``trainer=ddp trainer.devices=N`` (and ``trainer.num_nodes=M``, under SLURM or torchrun)
-give each process its own frames: Lightning's predict sampler hands every frame to exactly
-one process, without the padding training uses, so each file is written once. A frame whose
+give each process its own frames: :class:`RankFrames` hands every frame to exactly one
+process, without the padding training uses, so each file is written once. A frame whose
 files exist is skipped (the run resumes), and the metrics, updated by the process that owns
 each frame, are summed across the processes when computed (torchmetrics), so they equal a
 one-process run's.
@@ -13,13 +13,14 @@ one-process run's.
 from __future__ import annotations
 
 import logging
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import lightning as L
 import torch
 from omegaconf import OmegaConf
-from torch.utils.data import DataLoader
+from torch.utils.data import DataLoader, Sampler
 
 from revlight.tasks.training import build_trainer
 
@@ -32,7 +33,35 @@ class FrameModule(L.LightningModule):
     Subclasses implement ``predict_step`` and return a dict with at least ``"done"``
     (True when the frame was computed, False when its files were kept from an earlier run).
     Networks and metrics held as attributes move to the process's device with the module.
+    A process may own no frame (fewer frames than processes).
     """
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.allow_zero_length_dataloader_with_multiple_devices = True
+
+
+class RankFrames(Sampler[int]):
+    """Frames ``rank, rank + world, ...`` of ``count``: each frame to exactly one process,
+    none repeated, a process possibly with none. The rank is read when iterated, once the
+    processes have started."""
+
+    def __init__(self, count: int) -> None:
+        self.count = count
+
+    @staticmethod
+    def _ranks() -> tuple[int, int]:
+        if torch.distributed.is_available() and torch.distributed.is_initialized():
+            return torch.distributed.get_rank(), torch.distributed.get_world_size()
+        return 0, 1
+
+    def __iter__(self) -> Iterator[int]:
+        rank, world = self._ranks()
+        return iter(range(rank, self.count, world))
+
+    def __len__(self) -> int:
+        rank, world = self._ranks()
+        return len(range(rank, self.count, world))
 
 
 def device_arguments(device: str | None) -> dict[str, Any]:
@@ -63,8 +92,11 @@ def predict_frames(cfg: Any, module: FrameModule, frames: Any, out: Path, what: 
         when this returns.
     """
     device = OmegaConf.select(cfg, "task.device")
-    trainer = build_trainer(cfg, out, logger=False, max_epochs=1, **device_arguments(device))
-    loader = DataLoader(frames, batch_size=1, num_workers=int(num_workers))
+    # revlight's sampler, not Lightning's: its predict sampler cannot give a process no frame
+    trainer = build_trainer(cfg, out, logger=False, max_epochs=1, use_distributed_sampler=False,
+                            **device_arguments(device))
+    loader = DataLoader(frames, batch_size=1, sampler=RankFrames(len(frames)),
+                        num_workers=int(num_workers))
     results = trainer.predict(module, dataloaders=loader, return_predictions=True) or []
     done = sum(bool(r["done"]) for r in results)
     log.info("%s: %d frames computed, %d kept from an earlier run (process %d of %d)", what,

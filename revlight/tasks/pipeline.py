@@ -17,7 +17,11 @@ Experiments that share a ``task.cache_dir`` share their common stages: ``psmnet_
 ``stereodepth_mcn_bmw`` then compute the proxies, the MCN and the consensus once. A stage runs
 under an exclusive lock on ``<cache>/.locks/<stage>-<key>``, so parallel jobs of a sweep
 (``hydra/launcher=joblib``) that need the same stage wait for the first one and reuse it (the
-lock is ``fcntl.flock``: reliable on local disks, not on every network file system).
+lock is ``fcntl.flock``: reliable on local disks, not on every network file system). Under
+``trainer=ddp`` every rank runs every stage (each task splits its work between them), rank 0
+alone takes the locks and writes ``stage.json`` and the results; the other ranks follow the
+``stage.json`` files they find. Parallel sweep jobs that each use several processes should
+not share a ``task.cache_dir``: a job's other ranks do not wait for its rank 0's lock.
 
 A stage whose folder holds ``stage.json`` with its key is finished and skipped; a changed
 setting changes the key of its stage and of every stage after it, which then run in new
@@ -175,6 +179,8 @@ def pipeline(cfg: Any) -> dict[str, Any]:
         scfg.output_dir = str(folder)
         with _locked(cache / ".locks" / f"{stage}-{key}"):
             results[stage] = _run_stage(run, scfg, stage, key, folder, upstream)
+    if _rank() != 0:
+        return None
     atomic_write_text(out / "stages.json", json.dumps(
         {s: {"folder": str(folders[s]), "key": keys[s]} for s in stages}, indent=2) + "\n")
     final = next((results[s] for s in ("evaluate", "distill", "proxies") if isinstance(results.get(s), dict)
@@ -224,6 +230,8 @@ def _run_stage(run: Any, scfg: DictConfig, stage: str, key: str, folder: Path,
     start = time.perf_counter()
     result = run(scfg)
     seconds = time.perf_counter() - start
+    if _rank() != 0:  # rank 0 records the stage
+        return result
     folder.mkdir(parents=True, exist_ok=True)
     atomic_write_text(marker, json.dumps(
         {"key": key, "stage": stage, "seconds": round(seconds, 1), "upstream": upstream,
@@ -232,10 +240,22 @@ def _run_stage(run: Any, scfg: DictConfig, stage: str, key: str, folder: Path,
     return result
 
 
+def _rank() -> int:
+    """This process's rank under ``trainer=ddp`` (0 alone): Lightning's, read from the
+    launcher's environment (the ranks it starts, SLURM's tasks)."""
+    from lightning.fabric.utilities.rank_zero import rank_zero_only
+
+    return int(getattr(rank_zero_only, "rank", 0) or 0)
+
+
 @contextlib.contextmanager
 def _locked(path: Path) -> Iterator[None]:
     """Hold an exclusive lock on ``path`` (another process taking it waits). Lock files live
-    apart from the stage folders, so a listing of the cache shows only stages."""
+    apart from the stage folders, so a listing of the cache shows only stages. Under
+    ``trainer=ddp`` only rank 0 locks: the other ranks run each stage beside it."""
+    if _rank() != 0:
+        yield
+        return
     path.parent.mkdir(parents=True, exist_ok=True)
     with open(path, "a+") as handle:
         fcntl.flock(handle, fcntl.LOCK_EX)
