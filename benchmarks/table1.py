@@ -8,7 +8,8 @@ through ``task=distill``: plain (one inference from all of D', the MCN trained w
 -R (one inference from a random subset), -RC, -AC and -ARC (50 inferences, variance < 3);
 the row ``sgml_arc`` is MCN-SGM/L-ARC: an MCN trained on the SGM/L proxies and its consensus,
 both at input-point probability ``--sgml-p`` (the paper's 1/200 for SGM/L). BM/W and SGM/L
-also write right-view proxies, and -ARC also the right-view consensus (``consensus_right/``),
+also write right-view proxies, and -ARC and MCN-SGM/L-ARC also the right-view consensus
+(``consensus_right/``),
 the labels of the stereo network's flip-and-swap in ``benchmarks/table3.py``.
 Prints one row per generator (density and Table 1's error columns on Noc and All) and writes
 everything under ``--out`` (reruns reuse finished stages: the tasks resume), with pictures of
@@ -128,7 +129,9 @@ def main() -> None:
             rows["MCN-SGM/L-ARC"] = stage("MCN-SGM/L-ARC", [
                 "task=distill", *data, *net, f"proxies={out / 'sgml' / 'proxies'}", model,
                 "consensus=arc", f"consensus.n={args.n}", *args.distill_option,
-                f"consensus.p={args.sgml_p}", f"output_dir={out / 'distill_sgml_arc'}"])
+                f"consensus.p={args.sgml_p}", "task.right=true",
+                f"task.proxies_right={out / 'sgml' / 'proxies_right'}",
+                f"output_dir={out / 'distill_sgml_arc'}"])
             continue
         n = [f"consensus.n={args.n}"] if row in CONSENSUS_ROWS else []
         # -ARC's right view too: the right-view consensus Table 3's flip-and-swap learns from

@@ -29,6 +29,7 @@ SOURCES = {
     "BM/W": ("bmw", "proxies"),
     "SGM/L": ("sgml", "proxies"),
     "MCN-BM/W-ARC": ("distill_arc", "consensus"),
+    "MCN-SGM/L-ARC": ("distill_sgml_arc", "consensus"),
 }
 
 
@@ -43,7 +44,8 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=1000, help="stereo training steps")
     parser.add_argument("--crop", default="64,192", help="training crop height,width")
     parser.add_argument("--lr", type=float, default=1e-4)
-    parser.add_argument("--rows", default=",".join(SOURCES), help="supervisions to train")
+    parser.add_argument("--rows", default=",".join(list(SOURCES)[:4]),
+                        help=f"supervisions to train, of {', '.join(SOURCES)}")
     parser.add_argument("--data-option", action="append", default=[], metavar="KEY=VALUE",
                         help="a data override for training and testing, e.g. data.textures=rich "
                              "(repeatable; give benchmarks/table1.py the same)")
