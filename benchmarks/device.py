@@ -52,7 +52,6 @@ import contextlib
 import importlib.util
 import json
 import math
-import resource
 import subprocess
 import sys
 import tempfile
@@ -68,6 +67,7 @@ from torch import nn
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benchmarks"))
 from backbones import BACKBONES, measure  # noqa: E402
+from backbones import _peak_rss_mb as rss_mb  # noqa: E402
 from consensus import disk_consensus  # noqa: E402
 from matching import METHODS  # noqa: E402
 
@@ -81,10 +81,6 @@ CPU_BMW_SECONDS = 1.56  # BM/W at KITTI's size on the 2-core CPU (benchmarks/mat
 AUTHORS = {"psmnet": "models.psm.network:PSMNet",
            "stereodepth": "models.monodepth2.network:MonoDepth2"}
 AUTHORS_MINIMUM = {"psmnet": 256}  # their spatial pyramid pools fixed 64 x 64 windows at 1/4
-
-
-def rss_mb() -> float:
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # KiB on Linux
 
 
 def timed(fn, device: torch.device, repeats: int):

@@ -121,30 +121,25 @@ def main() -> None:
     if "sgml_arc" in wanted:
         stage("train MCN (SGM/L, R)", [*train("sgml", args.sgml_p), "consensus.random_sampling=true",
                                        f"output_dir={out / 'mcn_sgml'}"])
-    proxies = f"proxies={out / 'bmw' / 'proxies'}"
     for row in wanted:
         model = {"plain": "mcn_plain", "sgml_arc": "mcn_sgml"}.get(row, "mcn_r")
         model = f"ckpt={out / model / 'checkpoints' / 'last.ckpt'}"
-        if row == "sgml_arc":
-            rows["MCN-SGM/L-ARC"] = stage("MCN-SGM/L-ARC", [
-                "task=distill", *data, *net, f"proxies={out / 'sgml' / 'proxies'}", model,
-                "consensus=arc", f"consensus.n={args.n}", *args.distill_option,
-                f"consensus.p={args.sgml_p}", "task.right=true",
-                f"task.proxies_right={out / 'sgml' / 'proxies_right'}",
-                f"output_dir={out / 'distill_sgml_arc'}"])
-            continue
-        n = [f"consensus.n={args.n}"] if row in CONSENSUS_ROWS else []
-        # -ARC's right view too: the right-view consensus Table 3's flip-and-swap learns from
-        right = (["task.right=true", f"task.proxies_right={out / 'bmw' / 'proxies_right'}"]
-                 if row == "arc" else [])
+        source, consensus = ("sgml", "arc") if row == "sgml_arc" else ("bmw", row)
+        n = [f"consensus.n={args.n}"] if consensus in CONSENSUS_ROWS else []
+        points = [f"consensus.p={args.sgml_p}"] if row == "sgml_arc" else []
+        # the right views too: the right-view consensus Table 3's flip-and-swap learns from
+        right = (["task.right=true", f"task.proxies_right={out / source / 'proxies_right'}"]
+                 if consensus == "arc" else [])
         name = ROW_NAMES.get(row, f"MCN-BM/W-{row.upper()}")
-        rows[name] = stage(name, ["task=distill", *data, *net, proxies, model, f"consensus={row}",
-                                  *n, *args.distill_option, *right,
+        rows[name] = stage(name, ["task=distill", *data, *net,
+                                  f"proxies={out / source / 'proxies'}", model,
+                                  f"consensus={consensus}", *n, *args.distill_option, *points, *right,
                                   f"output_dir={out / ('distill_' + row)}"])
     # the -ARC row again at other inference p: folder suffix -> (row name, p)
     extra = {f"arc_p{float(p):g}": (f"MCN-BM/W-ARC (p {float(p):g})", float(p))
              for p in args.arc_p.split(",") if p}
     model = f"ckpt={out / 'mcn_r' / 'checkpoints' / 'last.ckpt'}"
+    proxies = f"proxies={out / 'bmw' / 'proxies'}"
     for folder, (name, p) in extra.items():
         rows[name] = stage(name, ["task=distill", *data, *net, proxies, model,
                                   "consensus=arc", f"consensus.n={args.n}",

@@ -112,7 +112,10 @@ class EvaluateModule(FrameModule):
 
 def evaluation_module(dataset: Any, predictions: Path, **kwargs: Any) -> EvaluateModule:
     """An :class:`EvaluateModule` for ``dataset``, its regions and calibration read off its
-    first frame; a dataset without ground truth is an error."""
+    first frame; a dataset without ground truth, or a missing ``predictions`` folder where
+    no ``model`` makes them, is an error."""
+    if kwargs.get("model") is None and not predictions.is_dir():
+        raise DataError(predictions, "predictions folder not found")
     first = dataset[0] if len(dataset) else {}
     if "gt" not in first:
         raise DataError(dataset.root, f"{dataset.name} split '{dataset.split}' has no "
@@ -129,8 +132,6 @@ def score_folder(dataset: Any, predictions: Path) -> dict[str, dict[str, float]]
     others have written, as ``task=distill`` does after its frames)."""
     from torch.utils.data import default_collate
 
-    if not predictions.is_dir():
-        raise DataError(predictions, "predictions folder not found")
     module = evaluation_module(dataset, predictions, sync=False)
     with torch.no_grad():
         for i in progress(range(len(dataset)), len(dataset), "evaluate"):
@@ -152,8 +153,6 @@ def evaluate_folder(
         ``obj`` where the dataset has them; depth metrics join each region when the
         calibration is known. Every process returns the same metrics.
     """
-    if kwargs.get("model") is None and not predictions.is_dir():
-        raise DataError(predictions, "predictions folder not found")
     module = evaluation_module(dataset, predictions, out=out, **kwargs)
     trainer, _, _ = predict_frames(cfg, module, dataset, out, "evaluate")
     return trainer, module.compute()

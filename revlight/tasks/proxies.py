@@ -30,13 +30,6 @@ log = logging.getLogger("revlight")
 TABLE1_COLUMNS = ("density", "overlap", "d1", "epe", "bad1", "bad3")
 
 
-def resolve_device(name: str) -> torch.device:
-    """``auto`` -> CUDA when available, else CPU; otherwise the named device."""
-    if name == "auto":
-        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
-    return torch.device(name)
-
-
 def right_view(source: Any, batch: dict[str, Any]) -> Tensor:
     """Right-view proxies: the source on the mirrored, swapped pair, mirrored back."""
     swapped = {"left": batch["right"].flip(-1), "right": batch["left"].flip(-1),
@@ -92,7 +85,7 @@ def proxies(cfg: Any) -> dict[str, dict[str, float]] | None:
     dataset = dataset_from_config(cfg.data)
     module = ProxiesModule(source, out, bool(cfg.task.overwrite), bool(cfg.task.right))
     trainer, results, (done, kept) = predict_frames(cfg, module, dataset, out, "proxies",
-                                      int(cfg.task.num_workers))
+                                                    int(cfg.task.num_workers))
     empty = [r["id"] for r in results if r["empty"]]
     if empty:
         log.warning("%d frame(s) have no proxy at all (they will give no training signal): %s",
