@@ -49,6 +49,9 @@ def main() -> None:
     parser.add_argument("--data-option", action="append", default=[], metavar="KEY=VALUE",
                         help="a data override for training and testing, e.g. data.textures=rich "
                              "(repeatable; give benchmarks/table1.py the same)")
+    parser.add_argument("--train-option", action="append", default=[], metavar="KEY=VALUE",
+                        help="an override of every stereo training, e.g. backbone.init_disp=6 "
+                             "(repeatable)")
     parser.add_argument("--flip-p", type=float, default=0.5,
                         help="flip-and-swap probability (the authors' 0.5; 0: the pairs as they are)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the trainings")
@@ -84,7 +87,7 @@ def main() -> None:
             f"data.limit={args.frames}", "data.split=training", *args.data_option, "logger=none",
             f"trainer.max_steps={args.steps}", "trainer.max_epochs=-1", f"task.crop=[{crop[0]},{crop[1]}]",
             f"task.lr={args.lr}", "task.lr_milestones=[1000000]", f"task.flip_p={args.flip_p}",
-            f"seed={args.seed}",
+            f"seed={args.seed}", *args.train_option,
             f"output_dir={out / tag}"]))
         seconds = time.perf_counter() - start
         test = run(revlight.compose([

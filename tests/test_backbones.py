@@ -202,6 +202,20 @@ def test_outputs_in_training_and_eval(name, device):
         assert finest.min() > 0 and finest.max() < 16
 
 
+def test_stereodepth_heads_start_at_init_disp():
+    """init_disp sets where the sigmoid heads start; the default starts near max_disp / 2."""
+    left, right = random_pair(height=64, width=64)
+    for init, low, high in ((None, 24, 48), (6.0, 4, 12), (50.0, 44, 58)):
+        net = build("stereodepth", max_disp=64, init_disp=init)
+        with torch.no_grad():
+            outputs = net.train()(left, right)
+        for disparity in outputs:  # every scale, coarse to fine
+            assert low < disparity.median() < high, (init, disparity.median())
+    for bad in (0, -1, 64, 70):
+        with pytest.raises(ValueError, match="init_disp must lie in"):
+            build("stereodepth", max_disp=64, init_disp=bad)
+
+
 def test_gwcnet_can_return_the_original_four_maps():
     net = build("gwcnet", num_outputs=4)
     assert net.loss_weights == (0.5, 0.5, 0.7, 1.0)

@@ -30,6 +30,7 @@ Loss weights: not published for Stereodepth; monodepth2 weighs its scales equall
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import torch
@@ -143,7 +144,7 @@ class DepthDecoder(nn.Module):
     upconv(0, 1)`` (indices 0 .. 9) then the heads ``dispconv(0), (1), (2)`` (10 .. 12).
     """
 
-    def __init__(self, max_disp: float) -> None:
+    def __init__(self, max_disp: float, init_disp: float | None = None) -> None:
         super().__init__()
         self.max_disp = max_disp
         blocks: list[nn.Module] = []
@@ -154,6 +155,12 @@ class DepthDecoder(nn.Module):
             blocks.append(ConvBlock(DECODER_CHANNELS[i] + skip, DECODER_CHANNELS[i]))
         blocks += [Conv3x3(DECODER_CHANNELS[s], 1) for s in SCALES]
         self.decoder = nn.ModuleList(blocks)
+        if init_disp is not None:
+            # The heads start near init_disp instead of max_disp / 2: from there a fast
+            # optimiser does not overshoot into the sigmoid's flat tail (see Stereodepth).
+            share = float(init_disp) / float(max_disp)
+            for head in self.decoder[10:]:
+                nn.init.constant_(head.conv.bias, math.log(share) - math.log1p(-share))
 
     def forward(self, features: list[Tensor]) -> list[Tensor]:
         """Encoder features -> disparities (pixels) at 1/4, 1/2 and full size, in that order."""
@@ -176,6 +183,14 @@ class Stereodepth(nn.Module):
         max_disp: the largest disparity the sigmoid head can give, in pixels (192 on KITTI).
         loss_weights: weight of each training output, coarse to fine (3 values); read by the
             training module, not used here.
+        init_disp: the disparity (pixels, in (0, max_disp)) the heads output at
+            initialisation, by setting their biases to ``logit(init_disp / max_disp)``; None:
+            PyTorch's default initialisation (biases near 0, so about ``max_disp / 2``), as in
+            the authors' code. Starting far above the proxies' disparities, Adam at 1e-3 drives
+            the heads past them into the sigmoid's saturated tail within 5-20 steps, where
+            they output 0 and no longer learn (about half of the runs on the synthetic data,
+            flipped or not; ``docs/reproducing.md``); a start near the proxies' typical
+            disparity avoids that.
 
     Attributes:
         loss_weights: tuple of 3 floats.
@@ -183,14 +198,18 @@ class Stereodepth(nn.Module):
 
     multiple = MULTIPLE
 
-    def __init__(self, max_disp: int = 192, loss_weights: Sequence[float] | None = None) -> None:
+    def __init__(self, max_disp: int = 192, loss_weights: Sequence[float] | None = None,
+                 init_disp: float | None = None) -> None:
         super().__init__()
         if max_disp <= 0:
             raise ValueError(f"stereodepth needs max_disp > 0, got {max_disp}")
+        if init_disp is not None and not 0 < float(init_disp) < max_disp:
+            raise ValueError(f"stereodepth's init_disp must lie in (0, max_disp={max_disp}), "
+                             f"got {init_disp}")
         self.max_disp = max_disp
         self.loss_weights = check_loss_weights(loss_weights, (1.0, 1.0, 1.0), "stereodepth")
         self.encoder = ResnetEncoder(in_channels=6)
-        self.decoder = DepthDecoder(max_disp)
+        self.decoder = DepthDecoder(max_disp, init_disp)
 
     def forward(self, left: Tensor, right: Tensor) -> list[Tensor]:
         """Disparities of the left view.
