@@ -11,7 +11,10 @@ defaults:
   - proxy: traditional  # proxy source: traditional (matcher + filter), lidar, gt, ...
   - loss: proxy       # stereo training loss: proxy (smooth L1 on proxies) or photo (PHOTO baseline)
   - trainer: default  # Lightning Trainer arguments
-  - logger: csv       # training logger
+  - logger: csv       # training logger: csv, tensorboard, wandb, mlflow, none
+  - callbacks: default  # training callbacks: best checkpoint, learning-rate monitor, ...
+  - optimizer: adam   # optimiser of the trainings (the authors'): adam, adamw, sgd
+  - scheduler: multistep  # learning-rate schedule (the authors'): multistep, cosine, onecycle, none
   - _self_
 
 output_dir: ${hydra:runtime.output_dir}  # where a task writes its files
@@ -21,6 +24,8 @@ test_data: null  # dataset config the pipeline evaluates on (null: data's schedu
 proxies: null  # folder of proxy disparities (<id>.png) a task reads
 predictions: null  # folder of predicted disparities (<id>.png) to evaluate
 ckpt: null  # checkpoint a task loads
+init_ckpt: null  # weights a training starts from (fine-tuning: a revlight or the authors' checkpoint)
+ckpt_path: null  # checkpoint a training resumes from when its own last.ckpt does not exist
 left: null  # left image file (task=predict on one pair)
 right: null  # right image file (task=predict on one pair)
 sweep_dir: null  # a multirun's sweep folder (task=report)

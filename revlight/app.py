@@ -46,11 +46,12 @@ def _run_cli(cfg: DictConfig) -> Any:
     """:func:`run`, with the user's mistakes (bad data, unknown names, bad arguments) told
     in one line that names the file or the name, instead of a traceback."""
     from revlight.data.io import DataError
+    from revlight.loggers import MissingPackageError
     from revlight.registry import ArgumentError, ContractError, RegistryError
 
     try:
         return run(cfg)
-    except (DataError, RegistryError, ContractError, ArgumentError) as exc:
+    except (DataError, RegistryError, ContractError, ArgumentError, MissingPackageError) as exc:
         log.debug("failed", exc_info=True)
         print(f"error: {exc}", file=sys.stderr)
         sys.exit(1)

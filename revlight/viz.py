@@ -128,6 +128,31 @@ def comparison_sheet(image: np.ndarray, gt: np.ndarray, gt_noc: np.ndarray | Non
     return stack_rows(*rows)
 
 
+def training_sheet(image: np.ndarray, proxy: np.ndarray, prediction: np.ndarray,
+                   max_disp: float | None = None) -> np.ndarray:
+    """A training sample at a glance: the image beside its proxy, the network's prediction
+    beside its error against the proxy (KITTI error colours; black where there is no proxy).
+
+    Args:
+        image: H x W x 3 RGB (float in [0, 1] or uint8).
+        proxy, prediction: H x W disparities (0 = none).
+        max_disp: top of the colour scale (default: the larger of the two maps' maxima).
+
+    Returns:
+        2 H x 2 W x 3 uint8 RGB.
+    """
+    proxy, prediction = np.asarray(proxy, np.float64), np.asarray(prediction, np.float64)
+    if max_disp is None:
+        finite = [m[np.isfinite(m) & (m > 0)] for m in (proxy, prediction)]
+        max_disp = max([float(v.max()) for v in finite if v.size] or [1.0])
+    density = 100.0 * float((proxy > 0).mean())
+    top = np.concatenate([_label(stack_rows(np.asarray(image)), "image"),
+                          _label(colorize_disparity(proxy, max_disp), f"proxy ({density:.0f}%)")], 1)
+    bottom = np.concatenate([_label(colorize_disparity(prediction, max_disp), "prediction"),
+                             _label(error_image(prediction, proxy), "error vs proxy")], 1)
+    return stack_rows(top, bottom)
+
+
 # Distinct line colours (RGB) of line_plot's series.
 _SERIES_COLOURS = [(31, 119, 180), (214, 39, 40), (44, 160, 44), (255, 127, 14),
                    (148, 103, 189), (140, 86, 75), (227, 119, 194), (127, 127, 127)]

@@ -6,6 +6,7 @@ import inspect
 from pathlib import Path
 
 import pytest
+import torch
 from omegaconf import OmegaConf
 
 import revlight
@@ -14,7 +15,7 @@ from revlight.loggers import build_logger
 from revlight.registry import KINDS, check_arguments, registry
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
-NOT_KINDS = {"trainer", "logger", "experiment", "data"}
+NOT_KINDS = {"trainer", "logger", "experiment", "data", "callbacks", "optimizer", "scheduler"}
 
 
 def config_options() -> list[tuple[str, str]]:
@@ -66,7 +67,31 @@ def test_option_composes_and_names_a_component(group, option, tmp_path):
         accepted = set(inspect.signature(Trainer.__init__).parameters)
         assert set(node) <= accepted, set(node) - accepted
     elif group == "logger":
-        build_logger(node, str(tmp_path))
+        import importlib.util
+
+        from revlight.loggers import MissingPackageError
+
+        if node.type in ("wandb", "mlflow") and importlib.util.find_spec(node.type) is None:
+            with pytest.raises(MissingPackageError, match=f"revlight\\[{node.type}\\]"):
+                build_logger(node, str(tmp_path))
+        else:
+            build_logger(node, str(tmp_path))
+    elif group == "optimizer":
+        from revlight.optim import build_optimizer
+
+        build_optimizer([torch.nn.Parameter(torch.zeros(1))],
+                        OmegaConf.to_container(node, resolve=True), 1e-4)
+    elif group == "scheduler":
+        from revlight.optim import build_scheduler
+
+        optimizer = torch.optim.Adam([torch.nn.Parameter(torch.zeros(1))], lr=1e-4)
+        build_scheduler(optimizer, OmegaConf.to_container(node, resolve=True), milestones=[1],
+                        factor=0.5, milestone_interval="step", total_steps=10)
+    elif group == "callbacks":
+        from revlight.callbacks import build_callbacks
+
+        built = build_callbacks(node, tmp_path, 10, validates=True, has_logger=True)
+        assert len(built) >= 2  # the progress bar and last.ckpt at least
     elif group == "data":
         # The dataset's arguments are its constructor's, and the loader's are the
         # DataModule's; nothing is read (the data need not be there).
@@ -87,8 +112,8 @@ def test_default_config_runs_list(tmp_path):
 
 
 def test_unknown_logger_type_is_named():
-    with pytest.raises(ValueError, match="unknown logger type 'wandb'; known: csv, none"):
-        build_logger({"type": "wandb"}, ".")
+    with pytest.raises(ValueError, match="unknown logger type 'comet'; known: csv, tensorboard"):
+        build_logger({"type": "comet"}, ".")
 
 
 def test_every_package_is_listed_in_pyproject():

@@ -18,6 +18,7 @@ berhu_max: all       # berHu's c = 0.2 x the largest error over: all pixels, tho
 right_proxy: true    # berHu of the right head against the right-view proxies (the code); false: the right head learns from images only
 val_frames: 8        # training frames whose MCN accuracy is validated against ground truth (0: none)
 val_p: ${oc.select:consensus.p,0.05}  # input-point probability of the validation inference
+viz_every: 500      # steps between sample sheets sent to loggers that take images (0: none)
 checkpoint_every: 100  # steps between checkpoints (checkpoints/last.ckpt)
 resume: true         # continue from checkpoints/last.ckpt when it exists
 num_workers: null    # loader processes (null: data.loader.num_workers)

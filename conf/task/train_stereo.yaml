@@ -11,5 +11,6 @@ lr_milestones: [8]   # epochs after which the rate is multiplied by lr_factor (P
 lr_factor: 0.5       # halved
 val_split: null      # split to validate on (null: data.val_split)
 val_frames: 1.0      # share (float) or number (int) of validation frames per validation
+viz_every: 500      # steps between sample sheets sent to loggers that take images (0: none)
 checkpoint_every: 100  # steps between checkpoints (checkpoints/last.ckpt)
 resume: true         # continue from checkpoints/last.ckpt when it exists

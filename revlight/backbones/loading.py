@@ -93,7 +93,8 @@ def _listing(keys: list[str]) -> str:
 
 
 def load_state_dict_checked(
-    model: nn.Module, state: Mapping[str, Tensor], path: str | os.PathLike, name: str
+    model: nn.Module, state: Mapping[str, Tensor], path: str | os.PathLike, name: str,
+    kind: str = "backbone",
 ) -> None:
     """``model.load_state_dict(state)``, strict, with an error that names what does not fit.
 
@@ -120,7 +121,7 @@ def load_state_dict_checked(
     if mismatched:
         problems.append(f"{len(mismatched)} shape mismatch(es): {_listing(mismatched)}")
     if problems:
-        raise DataError(path, f"does not fit backbone '{name}': " + "; ".join(problems))
+        raise DataError(path, f"does not fit {kind} '{name}': " + "; ".join(problems))
     model.load_state_dict(state, strict=True)
 
 

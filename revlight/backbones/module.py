@@ -54,7 +54,9 @@ class StereoModule(L.LightningModule):
         loss: the loss config (default ``{"name": "proxy"}``).
         proxy: the proxy source config, used for batches without a ``proxy`` (None: such a
             batch is an error, unless the loss needs no target).
-        lr, lr_milestones, lr_factor: Adam's rate and its step schedule (epochs).
+        lr, lr_milestones, lr_factor: the rate and the ``multistep`` schedule (epochs).
+        optimizer, scheduler: the ``optimizer`` and ``scheduler`` configs (None: Adam and
+            ``multistep``, the authors'; see :mod:`revlight.optim`).
     """
 
     def __init__(
@@ -65,6 +67,8 @@ class StereoModule(L.LightningModule):
         lr: float = 1e-4,
         lr_milestones: tuple[int, ...] = (8,),
         lr_factor: float = 0.5,
+        optimizer: dict[str, Any] | None = None,
+        scheduler: dict[str, Any] | None = None,
     ) -> None:
         super().__init__()
         self.save_hyperparameters()
@@ -101,6 +105,25 @@ class StereoModule(L.LightningModule):
             self.log("train/proxy_density", (target > 0).float().mean(), batch_size=b)
         return loss
 
+    @torch.no_grad()
+    def sample_sheet(self, batch: dict[str, Any]) -> Any:
+        """The batch's first sample as a picture (``revlight.viz.training_sheet``):
+        image, proxy (none under ``loss=photo``), eval-mode prediction, error vs the proxy."""
+        from revlight.viz import training_sheet
+
+        left, right = batch["left"][:1], batch["right"][:1]
+        target = self.target(batch)
+        target = target[:1] if target is not None else torch.zeros_like(left[:, :1])
+        was_training = self.backbone.training
+        self.backbone.eval()
+        try:
+            pred = predict_pair(self.backbone, left, right)
+        finally:
+            self.backbone.train(was_training)
+        return training_sheet(left[0].permute(1, 2, 0).float().cpu().numpy(),
+                              target[0, 0].float().cpu().numpy(), pred[0, 0].float().cpu().numpy(),
+                              getattr(self.backbone, "max_disp", None))
+
     def validation_step(self, batch: dict[str, Any], batch_idx: int) -> None:
         if "gt" not in batch:
             return
@@ -113,11 +136,13 @@ class StereoModule(L.LightningModule):
         log_validation(self, self.val_metrics, VAL_KEYS)
 
     def configure_optimizers(self) -> Any:
+        from revlight.optim import configure
+
         hp = self.hparams
-        optimizer = torch.optim.Adam(self.backbone.parameters(), lr=hp.lr, betas=(0.9, 0.999))
-        scheduler = torch.optim.lr_scheduler.MultiStepLR(
-            optimizer, [int(m) for m in hp.lr_milestones], gamma=hp.lr_factor)
-        return {"optimizer": optimizer, "lr_scheduler": {"scheduler": scheduler, "interval": "epoch"}}
+        return configure(self.backbone.parameters(), hp.lr, hp.get("optimizer"), hp.get("scheduler"),
+                         milestones=[int(m) for m in hp.lr_milestones], factor=hp.lr_factor,
+                         milestone_interval="epoch",
+                         total_steps=lambda: self.trainer.estimated_stepping_batches)
 
 
 def _needs_target() -> type:

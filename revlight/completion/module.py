@@ -68,6 +68,8 @@ class MCNModule(L.LightningModule):
         right_proxy: berHu of the right head against ``proxy_right`` (the code).
         val_p: input-point probability of the validation inference.
         multiple: validation frames are padded to a multiple of this.
+        optimizer, scheduler: the ``optimizer`` and ``scheduler`` configs (None: Adam and
+            ``multistep``, the authors'; see :mod:`revlight.optim`).
     """
 
     def __init__(
@@ -86,6 +88,8 @@ class MCNModule(L.LightningModule):
         right_proxy: bool = True,
         val_p: float = 0.05,
         multiple: int = 64,
+        optimizer: dict[str, Any] | None = None,
+        scheduler: dict[str, Any] | None = None,
     ) -> None:
         super().__init__()
         if not 0.0 < p <= 1.0:
@@ -159,6 +163,22 @@ class MCNModule(L.LightningModule):
         return terms["loss"]
 
     @torch.no_grad()
+    def sample_sheet(self, batch: dict[str, Any]) -> Any:
+        """The batch's first sample as a picture (``revlight.viz.training_sheet``): image,
+        proxy, the eval-mode prediction from ``val_p`` of its points, error vs the proxy."""
+        from revlight.viz import training_sheet
+
+        left, proxy = batch["left"][:1], batch["proxy"][:1]
+        was_training = self.net.training
+        self.net.eval()
+        try:
+            pred = self.predict_once(left, proxy)
+        finally:
+            self.net.train(was_training)
+        return training_sheet(left[0].permute(1, 2, 0).float().cpu().numpy(),
+                              proxy[0, 0].float().cpu().numpy(), pred[0, 0].float().cpu().numpy())
+
+    @torch.no_grad()
     def predict_once(self, image: Tensor, proxy: Tensor, p: float | None = None) -> Tensor:
         """One inference, padded to the network's multiple and cropped back: B x 1 x H x W.
 
@@ -182,12 +202,14 @@ class MCNModule(L.LightningModule):
         log_validation(self, self.val_metrics, VAL_KEYS)
 
     def configure_optimizers(self) -> Any:
+        from revlight.optim import configure
+
         hp = self.hparams
-        optimizer = torch.optim.Adam(self.net.parameters(), lr=hp.lr, betas=(0.9, 0.999))
         total = max(int(self.trainer.estimated_stepping_batches), 1)
         milestones = sorted({max(1, int(round(f * total))) for f in hp.lr_milestones})
-        scheduler = torch.optim.lr_scheduler.MultiStepLR(optimizer, milestones, gamma=hp.lr_factor)
-        return {"optimizer": optimizer, "lr_scheduler": {"scheduler": scheduler, "interval": "step"}}
+        return configure(self.net.parameters(), hp.lr, hp.get("optimizer"), hp.get("scheduler"),
+                         milestones=milestones, factor=hp.lr_factor, milestone_interval="step",
+                         total_steps=total)
 
 
 def load_completion(path: str | Path) -> torch.nn.Module:

@@ -13,6 +13,13 @@ from revlight.data.io import atomic_write_text
 T = TypeVar("T")
 
 
+def container(node: Any) -> Any:
+    """A config node as plain Python (dicts, lists), interpolations resolved; None stays."""
+    from omegaconf import OmegaConf
+
+    return OmegaConf.to_container(node, resolve=True) if node is not None else None
+
+
 def output_dir(cfg: Any) -> Path:
     """The task's output folder (``output_dir``), created."""
     path = Path(cfg.output_dir)

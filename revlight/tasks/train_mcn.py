@@ -22,13 +22,13 @@ import logging
 from pathlib import Path
 from typing import Any
 
-from omegaconf import OmegaConf
 from torch.utils.data import DataLoader, Subset
 
 from revlight.data.io import DataError
 from revlight.data.module import StereoDataModule, dataset_from_config
-from revlight.tasks.common import output_dir
-from revlight.tasks.training import build_trainer, finish_training, resume_checkpoint
+from revlight.tasks.common import container, output_dir
+from revlight.tasks.training import (build_trainer, finish_training, load_initial_weights,
+                                     resume_checkpoint)
 
 log = logging.getLogger("revlight")
 
@@ -80,13 +80,16 @@ def train_mcn(cfg: Any) -> dict[str, Any]:
                         "task.right=true writes proxies_right/), or task.views=mirror")
     L.seed_everything(int(cfg.seed), workers=True, verbose=False)
     module = MCNModule(
-        completion=OmegaConf.to_container(cfg.completion, resolve=True),
+        completion=container(cfg.completion),
         p=float(t.p), random_sampling=bool(t.random_sampling), lr=float(t.lr),
         lr_milestones=tuple(float(m) for m in t.lr_milestones), lr_factor=float(t.lr_factor),
         photo_weight=float(t.photo_weight), smooth_weight=float(t.smooth_weight),
         berhu_max=str(t.get("berhu_max", "all")), smoothness=str(t.get("smoothness", "raw")),
         right_proxy=bool(t.get("right_proxy", True)), val_p=float(t.val_p),
+        optimizer=container(cfg.get("optimizer")), scheduler=container(cfg.get("scheduler")),
     )
+    load_initial_weights(module.net, cfg.get("init_ckpt"), "completion network",
+                         cfg.completion.name, "net.")
     crop = t.crop if t.crop is not None else (cfg.data.get("loader") or {}).get("crop")
     _check_crop(crop, module.hparams.multiple)
     data = StereoDataModule(cfg.data, flip=VIEWS[views], proxies=str(proxies),
@@ -99,7 +102,7 @@ def train_mcn(cfg: Any) -> dict[str, Any]:
         if len(base) and "gt" in base[0]:
             val = DataLoader(Subset(base, range(min(int(t.val_frames), len(base)))), batch_size=1)
     trainer = build_trainer(cfg, out, checkpoint_every=int(t.checkpoint_every),
-                            limit_val_batches=1.0 if val else 0)
+                            validates=bool(val), limit_val_batches=1.0 if val else 0)
     trainer.fit(module, train_dataloaders=data.train_dataloader(), val_dataloaders=val,
-                ckpt_path=resume_checkpoint(out, bool(t.resume)))
+                ckpt_path=resume_checkpoint(out, bool(t.resume), cfg.get("ckpt_path")))
     return finish_training(trainer, out, f"MCN trained on {len(data.train_set)} frames")

@@ -5,8 +5,10 @@ supervision: ``proxies=DIR`` (a folder of ``<id>.png``: traditional, consensus o
 proxies written by an earlier task; ``proxies_right=DIR`` adds right-view proxies, which the
 flip-and-swap augmentation needs) or, without files, the ``proxy`` source computed per batch
 (``proxy=gt``, ``proxy=lidar``, or a matcher and filter on the crop). Writes
-``output_dir/checkpoints/last.ckpt`` and resumes from it; validates on ``task.val_split``
-where it has ground truth.
+``output_dir/checkpoints/last.ckpt`` and resumes from it (or from ``ckpt_path=``, any
+checkpoint); ``init_ckpt=`` starts from a checkpoint's weights (fine-tuning: a revlight
+checkpoint or the authors' release). Validates on ``task.val_split`` where it has ground
+truth (``best.ckpt`` follows the ``callbacks`` config's monitor).
 """
 
 from __future__ import annotations
@@ -19,14 +21,11 @@ from omegaconf import OmegaConf
 
 from revlight.data.io import DataError
 from revlight.data.module import StereoDataModule
-from revlight.tasks.common import output_dir
-from revlight.tasks.training import build_trainer, finish_training, resume_checkpoint
+from revlight.tasks.common import container, output_dir
+from revlight.tasks.training import (build_trainer, finish_training, load_initial_weights,
+                                     resume_checkpoint)
 
 log = logging.getLogger("revlight")
-
-
-def _container(node: Any) -> Any:
-    return OmegaConf.to_container(node, resolve=True) if node is not None else None
 
 
 def train_stereo(cfg: Any) -> dict[str, Any]:
@@ -44,12 +43,15 @@ def train_stereo(cfg: Any) -> dict[str, Any]:
     for folder in (proxies, t.proxies_right):
         if folder is not None and not Path(folder).is_dir():
             raise DataError(Path(folder), "proxy folder not found")
-    loss = _container(cfg.get("loss")) or {"name": "proxy"}
-    source = None if proxies is not None or loss["name"] == "photo" else _container(cfg.proxy)
+    loss = container(cfg.get("loss")) or {"name": "proxy"}
+    source = None if proxies is not None or loss["name"] == "photo" else container(cfg.proxy)
     L.seed_everything(int(cfg.seed), workers=True, verbose=False)
-    module = StereoModule(backbone=_container(cfg.backbone), loss=loss, proxy=source,
+    module = StereoModule(backbone=container(cfg.backbone), loss=loss, proxy=source,
                           lr=float(t.lr), lr_milestones=tuple(int(m) for m in t.lr_milestones),
-                          lr_factor=float(t.lr_factor))
+                          lr_factor=float(t.lr_factor), optimizer=container(cfg.get("optimizer")),
+                          scheduler=container(cfg.get("scheduler")))
+    load_initial_weights(module.backbone, cfg.get("init_ckpt"), "backbone", cfg.backbone.name,
+                         "backbone.")
     val_split = t.val_split if t.val_split is not None else cfg.data.get("val_split")
     data_cfg = cfg.data.copy()
     OmegaConf.set_struct(data_cfg, False)
@@ -61,8 +63,10 @@ def train_stereo(cfg: Any) -> dict[str, Any]:
                             flip_p=float(t.flip_p), batch_size=t.batch_size, crop=t.crop,
                             num_workers=t.num_workers)
     trainer = build_trainer(cfg, out, checkpoint_every=int(t.checkpoint_every),
+                            validates=val_split is not None,
                             limit_val_batches=t.val_frames if val_split is not None else 0)
-    trainer.fit(module, datamodule=data, ckpt_path=resume_checkpoint(out, bool(t.resume)))
+    trainer.fit(module, datamodule=data,
+                ckpt_path=resume_checkpoint(out, bool(t.resume), cfg.get("ckpt_path")))
     supervision = (f"proxies {proxies}" if proxies else f"proxy={source['name']}" if source
                    else f"loss={loss['name']}")
     return finish_training(trainer, out, f"{cfg.backbone.name} trained on {len(data.train_set)} "

@@ -55,41 +55,95 @@ def trainer_arguments(cfg: Any) -> dict[str, Any]:
 
 
 def build_trainer(cfg: Any, out: Path, checkpoint_every: int | None = None,
-                  logger: bool = True, **overrides: Any) -> Any:
+                  logger: bool = True, validates: bool = False, **overrides: Any) -> Any:
     """A Lightning Trainer from ``cfg.trainer``, writing under ``out``.
 
     Args:
-        cfg: the composed config (``trainer``, ``logger``).
+        cfg: the composed config (``trainer``, ``logger``, ``callbacks``, ``task.viz_every``).
         out: the task's output folder; checkpoints go to ``out/checkpoints`` (``last.ckpt``,
-            written every ``checkpoint_every`` steps and at the end of every epoch).
+            written every ``checkpoint_every`` steps and at the end of every epoch, and
+            ``best.ckpt`` with ``callbacks.best`` where the training validates).
         checkpoint_every: steps between checkpoints (None: none, e.g. for prediction).
         logger: use the ``logger`` config (False: no logger).
+        validates: whether the training validates on ground truth (the best checkpoint and
+            early stopping follow a validation metric).
         overrides: Trainer arguments that win over the config.
+
+    Raises:
+        ValueError: a ``trainer.callbacks`` entry that is not a ``{_target_: ...}`` callback.
     """
     import lightning as L
-    from lightning.pytorch.callbacks import ModelCheckpoint
+    from hydra.utils import instantiate
 
+    from revlight.callbacks import build_callbacks
     from revlight.loggers import build_logger
 
     params = trainer_arguments(cfg) | overrides
-    callbacks = [_stderr_bar()]
-    if checkpoint_every is not None:
-        callbacks.append(ModelCheckpoint(dirpath=out / CHECKPOINTS, save_last=True, save_top_k=0,
-                                         every_n_train_steps=int(checkpoint_every)))
+    extra = params.pop("callbacks", None) or []  # +trainer.callbacks=[{_target_: ...}]
+    built = build_logger(cfg.get("logger"), str(out)) if logger else False
+    task = cfg.get("task") or {}
+    callbacks = build_callbacks(cfg.get("callbacks") if checkpoint_every is not None else None,
+                                out, checkpoint_every, validates, has_logger=bool(built),
+                                viz_every=int(task.get("viz_every") or 0))
+    for spec in extra:
+        if not isinstance(spec, dict) or "_target_" not in spec:
+            raise ValueError(f"trainer.callbacks entries need a _target_, got {spec!r}; or use "
+                             "+callbacks.extra.NAME={_target_: ...}")
+        callbacks.append(instantiate(spec, _convert_="all"))
     params.setdefault("enable_checkpointing", checkpoint_every is not None)
     params.setdefault("enable_model_summary", False)
-    return L.Trainer(default_root_dir=str(out), callbacks=callbacks,
-                     logger=build_logger(cfg.get("logger"), str(out)) if logger else False,
-                     **params)
+    return L.Trainer(default_root_dir=str(out), callbacks=callbacks, logger=built, **params)
 
 
-def resume_checkpoint(out: Path, resume: bool = True) -> str | None:
-    """``out/checkpoints/last.ckpt`` when it exists and ``resume`` is on, else None."""
+def resume_checkpoint(out: Path, resume: bool = True, ckpt_path: str | None = None) -> str | None:
+    """The checkpoint a training resumes from, or None for a fresh start.
+
+    ``out/checkpoints/last.ckpt`` when it exists and ``resume`` is on (so a rerun of a
+    training started from ``ckpt_path`` goes on from its own progress); else ``ckpt_path``
+    (any checkpoint: a training resumed from another run's state); else None.
+
+    Raises:
+        DataError: ``ckpt_path`` is given but is not a file.
+    """
     last = out / CHECKPOINTS / "last.ckpt"
     if resume and last.is_file():
         log.info("resuming from %s", last)
         return str(last)
+    if ckpt_path is not None:
+        from revlight.data.io import DataError
+
+        if not Path(ckpt_path).is_file():
+            raise DataError(Path(ckpt_path), "no such checkpoint file (ckpt_path= resumes a "
+                                             "training from it)")
+        log.info("resuming from %s", ckpt_path)
+        return str(ckpt_path)
     return None
+
+
+def load_initial_weights(model: Any, path: str | None, kind: str, name: str,
+                         prefix: str) -> None:
+    """Fine-tuning: ``model``'s weights from the checkpoint at ``path`` (``init_ckpt=``).
+
+    Takes a revlight training checkpoint (the tensors under ``prefix``, e.g. ``backbone.``),
+    the authors' release (``{"state_dict": {"module.<name>": ...}}``) or a plain state_dict;
+    every tensor of ``model`` must be there with its shape.
+
+    Raises:
+        DataError: the file is missing or unreadable, or its tensors do not fit ``model``.
+    """
+    if path is None:
+        return
+    from revlight.backbones.loading import (load_state_dict_checked, read_checkpoint,
+                                            state_dict_of)
+
+    checkpoint = read_checkpoint(path)
+    state = checkpoint.get("state_dict", checkpoint) if isinstance(checkpoint, dict) else checkpoint
+    if isinstance(state, dict) and any(isinstance(k, str) and k.startswith(prefix) for k in state):
+        state = {k[len(prefix):]: v for k, v in state.items() if k.startswith(prefix)}
+    else:
+        state = state_dict_of(checkpoint, path)
+    load_state_dict_checked(model, state, path, name, kind)
+    log.info("starting from the weights of %s", path)
 
 
 def finish_training(trainer: Any, out: Path, what: str) -> dict[str, Any]:

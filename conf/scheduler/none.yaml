@@ -1,0 +1,2 @@
+# A constant rate: task.lr throughout.
+name: none  # no scheduler

@@ -1,0 +1,124 @@
+"""Training callbacks chosen by the ``callbacks`` config group, and the sample-sheet callback.
+
+Every training keeps ``checkpoints/last.ckpt`` (every ``task.checkpoint_every`` steps and at
+the end; resuming reads it). The ``callbacks`` config adds Lightning's callbacks:
+
+- ``best``: ``checkpoints/best.ckpt``, the checkpoint with the best ``monitor`` value, where
+  the training validates (a validation split with ground truth);
+- ``lr_monitor``: the learning rate logged every step (with a logger);
+- ``progress_bar``: the progress bar (rate, ETA) on stderr;
+- ``early_stopping``: ``{patience, min_delta}`` stops the training when ``monitor`` has not
+  improved for ``patience`` validations (where it validates);
+- ``extra``: more callbacks, ``name: {_target_: a.Class, **arguments}``, built by Hydra's
+  ``instantiate`` (``+callbacks.extra.swa={_target_: lightning.pytorch.callbacks.
+  StochasticWeightAveraging, swa_lrs: 1e-5}``).
+
+``monitor`` (null: the training's own, ``val/all_d1``) and ``mode`` (``min``) say which
+validation metric counts and which way is better.
+"""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+from typing import Any
+
+from lightning.pytorch.callbacks import Callback, ModelCheckpoint
+
+log = logging.getLogger("revlight")
+
+#: The metric the best checkpoint and early stopping follow unless told: every training
+#: module logs it where it validates.
+DEFAULT_MONITOR = "val/all_d1"
+
+
+class SampleSheets(Callback):
+    """Every ``every`` steps, a picture of the training batch's first sample to the logger.
+
+    The module draws it: ``pl_module.sample_sheet(batch)`` returns an H x W x 3 uint8 sheet
+    (image, proxy, prediction, error); loggers that take no images are skipped.
+    """
+
+    def __init__(self, every: int) -> None:
+        self.every = int(every)
+
+    def on_train_batch_end(self, trainer: Any, pl_module: Any, outputs: Any, batch: Any,
+                           batch_idx: int) -> None:
+        from revlight.loggers import log_image, takes_images
+
+        step = trainer.global_step
+        if self.every <= 0 or step % self.every or not trainer.is_global_zero:
+            return
+        targets = [lg for lg in trainer.loggers if takes_images(lg)]
+        if not targets or not hasattr(pl_module, "sample_sheet"):
+            return
+        sheet = pl_module.sample_sheet(batch)
+        for logger in targets:
+            log_image(logger, "train/sample", sheet, step)
+
+
+class BestCheckpoint(ModelCheckpoint):
+    """``ModelCheckpoint`` keeping the best ``monitor`` value, quiet where a validation logged
+    no such metric (a validation split without ground truth) instead of failing the run."""
+
+    def on_validation_end(self, trainer: Any, pl_module: Any) -> None:
+        if self.monitor in trainer.callback_metrics:
+            super().on_validation_end(trainer, pl_module)
+
+
+def build_callbacks(cfg: Any, out: Path, checkpoint_every: int | None, validates: bool,
+                    has_logger: bool, viz_every: int = 0) -> list[Any]:
+    """The Trainer's callbacks from the ``callbacks`` config.
+
+    Args:
+        cfg: the ``callbacks`` config (None: progress bar and last checkpoint only).
+        out: the task's output folder (checkpoints under ``out/checkpoints``).
+        checkpoint_every: steps between ``last.ckpt`` saves (None: no checkpoint at all).
+        validates: whether the training validates (the best checkpoint and early stopping
+            need it).
+        has_logger: whether the Trainer has a logger (the learning-rate monitor needs one).
+        viz_every: steps between sample sheets (0: none).
+    """
+    from hydra.utils import instantiate
+    from lightning.pytorch.callbacks import EarlyStopping, LearningRateMonitor
+    from omegaconf import DictConfig, OmegaConf
+
+    from revlight.tasks.training import CHECKPOINTS, _stderr_bar
+
+    if isinstance(cfg, DictConfig):
+        cfg = OmegaConf.to_container(cfg, resolve=True)
+    cfg = dict(cfg or {"best": False, "lr_monitor": False, "progress_bar": True})
+    monitor = cfg.get("monitor") or DEFAULT_MONITOR
+    mode = cfg.get("mode", "min")
+    callbacks: list[Any] = [_stderr_bar()] if cfg.get("progress_bar", True) else []
+    if checkpoint_every is not None:
+        callbacks.append(ModelCheckpoint(dirpath=out / CHECKPOINTS, save_last=True, save_top_k=0,
+                                         every_n_train_steps=int(checkpoint_every)))
+        if cfg.get("best") and validates:
+            callbacks.append(BestCheckpoint(dirpath=out / CHECKPOINTS, filename="best",
+                                              monitor=monitor, mode=mode, save_top_k=1,
+                                              auto_insert_metric_name=False,
+                                              enable_version_counter=False,
+                                              save_on_train_epoch_end=False))
+    if cfg.get("lr_monitor") and has_logger:
+        callbacks.append(LearningRateMonitor(logging_interval="step"))
+    stopping = cfg.get("early_stopping")
+    if stopping:
+        if validates:
+            callbacks.append(EarlyStopping(monitor=monitor, mode=mode, strict=False,
+                                           check_on_train_epoch_end=False, **dict(stopping)))
+        else:
+            log.warning("callbacks.early_stopping is set but this training does not validate "
+                        "(no validation split with ground truth): it will not stop early")
+    if viz_every and has_logger:
+        callbacks.append(SampleSheets(viz_every))
+    for name, spec in (cfg.get("extra") or {}).items():
+        if not isinstance(spec, dict) or "_target_" not in spec:
+            raise ValueError(f"callbacks.extra.{name} needs a _target_ (a callback class), "
+                             f"got {spec!r}")
+        callback = instantiate(spec, _convert_="all")
+        if not isinstance(callback, Callback):
+            raise ValueError(f"callbacks.extra.{name}: {spec['_target_']} is not a Lightning "
+                             "Callback")
+        callbacks.append(callback)
+    return callbacks

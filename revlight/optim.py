@@ -1,0 +1,112 @@
+"""Optimisers and learning-rate schedules: the ``optimizer`` and ``scheduler`` config groups.
+
+Both training modules (the MCN's and the stereo networks') build their optimiser and schedule
+here from two small configs, so every training offers the same choices:
+
+- ``optimizer``: ``{"name": "adam" | "adamw" | "sgd", **arguments}`` (the rate is the task's
+  ``lr``), or ``{"_target_": "torch.optim.RAdam", **arguments}`` for any other
+  ``torch.optim.Optimizer`` class; None is Adam with betas (0.9, 0.999), the authors'.
+- ``scheduler``: ``{"name": "multistep" | "cosine" | "onecycle" | "none", **arguments}``;
+  None is ``multistep``, the authors' step schedule, whose milestones are the task's
+  ``lr_milestones`` in the module's unit (epochs for the stereo networks, shares of the run
+  for the MCN) and whose factor is the task's ``lr_factor``. ``cosine`` and ``onecycle``
+  span the run's total optimiser steps and are stepped every step.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable, Sequence
+from typing import Any
+
+import torch
+
+OPTIMIZERS = ("adam", "adamw", "sgd")
+SCHEDULERS = ("multistep", "cosine", "onecycle", "none")
+
+
+def build_optimizer(params: Iterable[torch.nn.Parameter], cfg: dict[str, Any] | None,
+                    lr: float) -> torch.optim.Optimizer:
+    """The optimiser of ``params`` at rate ``lr`` from an ``optimizer`` config.
+
+    Raises:
+        ValueError: an unknown name, naming the known ones, or a ``_target_`` that is not an
+            optimiser class.
+        TypeError: an argument the optimiser does not take.
+    """
+    cfg = dict(cfg or {"name": "adam"})
+    target = cfg.pop("_target_", None)
+    name = cfg.pop("name", None)
+    if target is not None:
+        from hydra.utils import get_class
+
+        cls = get_class(target)
+        if not (isinstance(cls, type) and issubclass(cls, torch.optim.Optimizer)):
+            raise ValueError(f"optimizer._target_={target} is not a torch.optim.Optimizer class")
+        return cls(params, lr=lr, **cfg)
+    if name == "adam":
+        cfg.setdefault("betas", (0.9, 0.999))
+        return torch.optim.Adam(params, lr=lr, **_tuples(cfg))
+    if name == "adamw":
+        return torch.optim.AdamW(params, lr=lr, **_tuples(cfg))
+    if name == "sgd":
+        return torch.optim.SGD(params, lr=lr, **cfg)
+    raise ValueError(f"unknown optimizer '{name}'; known: {', '.join(OPTIMIZERS)}, or "
+                     "optimizer._target_=<a torch.optim class>")
+
+
+def build_scheduler(optimizer: torch.optim.Optimizer, cfg: dict[str, Any] | None, *,
+                    milestones: Sequence[int], factor: float, milestone_interval: str,
+                    total_steps: int | Callable[[], int]) -> dict[str, Any] | None:
+    """Lightning's ``lr_scheduler`` entry for a ``scheduler`` config, or None for ``none``.
+
+    Args:
+        optimizer: the optimiser to schedule.
+        cfg: the ``scheduler`` config (None: ``multistep``).
+        milestones: ``multistep``'s milestones, in ``milestone_interval`` units.
+        factor: ``multistep``'s factor at each milestone.
+        milestone_interval: ``"epoch"`` or ``"step"``: the unit of ``milestones``.
+        total_steps: the run's optimiser steps (``cosine`` and ``onecycle`` span them), or a
+            function giving them, called only by those two.
+
+    Raises:
+        ValueError: an unknown name, naming the known ones.
+    """
+    cfg = dict(cfg or {"name": "multistep"})
+    name = cfg.pop("name", None)
+    if name in ("cosine", "onecycle"):
+        total = max(int(total_steps() if callable(total_steps) else total_steps), 1)
+    if name == "none":
+        return None
+    if name == "multistep":
+        scheduler: Any = torch.optim.lr_scheduler.MultiStepLR(
+            optimizer, sorted(int(m) for m in milestones), gamma=float(factor))
+        return {"scheduler": scheduler, "interval": milestone_interval}
+    if name == "cosine":
+        scheduler = torch.optim.lr_scheduler.CosineAnnealingLR(
+            optimizer, T_max=total, eta_min=float(cfg.get("min_lr", 0.0)))
+        return {"scheduler": scheduler, "interval": "step"}
+    if name == "onecycle":
+        rates = [group["lr"] for group in optimizer.param_groups]
+        scheduler = torch.optim.lr_scheduler.OneCycleLR(
+            optimizer, max_lr=rates, total_steps=total,
+            pct_start=float(cfg.get("pct_start", 0.3)),
+            div_factor=float(cfg.get("div_factor", 25.0)),
+            final_div_factor=float(cfg.get("final_div_factor", 1e4)),
+            # momentum cycles only where the optimiser has one (Adam's beta1, SGD's momentum)
+            cycle_momentum=bool(cfg.get("cycle_momentum", True)) and (
+                "betas" in optimizer.defaults or optimizer.defaults.get("momentum", 0) > 0))
+        return {"scheduler": scheduler, "interval": "step"}
+    raise ValueError(f"unknown scheduler '{name}'; known: {', '.join(SCHEDULERS)}")
+
+
+def configure(params: Iterable[torch.nn.Parameter], lr: float, optimizer: dict | None,
+              scheduler: dict | None, **schedule: Any) -> Any:
+    """What ``LightningModule.configure_optimizers`` returns for these configs."""
+    opt = build_optimizer(params, optimizer, lr)
+    entry = build_scheduler(opt, scheduler, **schedule)
+    return opt if entry is None else {"optimizer": opt, "lr_scheduler": entry}
+
+
+def _tuples(cfg: dict[str, Any]) -> dict[str, Any]:
+    """Config lists (``betas: [0.9, 0.999]``) as the tuples torch's Adam checks for."""
+    return {k: tuple(v) if isinstance(v, list) else v for k, v in cfg.items()}

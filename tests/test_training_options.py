@@ -1,0 +1,264 @@
+"""What a Lightning user expects of a training (revlight/loggers.py, callbacks.py, optim.py,
+tasks/training.py): loggers with pictures, callbacks, optimisers and schedules, fine-tuning and
+resuming from any checkpoint, on tiny synthetic data."""
+
+from __future__ import annotations
+
+import csv
+import math
+from pathlib import Path
+
+import pytest
+import torch
+
+import revlight
+from revlight.app import run
+from revlight.callbacks import build_callbacks
+from revlight.data.io import DataError
+from revlight.loggers import LOGGER_TYPES, MissingPackageError, build_logger
+from revlight.optim import build_optimizer, build_scheduler
+
+SMALL = ["backbone=stereodepth", "backbone.max_disp=48"]
+
+
+def data_overrides(root: Path) -> list[str]:
+    return [f"data.root={root}", "data.n_train=4", "data.n_test=2", "data.height=64",
+            "data.width=128", "data.split=training", "data.loader.num_workers=0",
+            "data.loader.crop=[64,128]", "data.loader.batch_size=2", "data.max_disp=48"]
+
+
+@pytest.fixture(scope="module")
+def root(tmp_path_factory) -> Path:
+    root = tmp_path_factory.mktemp("options")
+    run(revlight.compose(["task=synth", *data_overrides(root), f"output_dir={root / 's'}"]))
+    return root
+
+
+def train(root: Path, out: Path, *extra: str) -> dict:
+    """A Stereodepth trained on the ground truth of the tiny training split."""
+    return run(revlight.compose([
+        "task=train_stereo", *data_overrides(root), *SMALL, "trainer.accelerator=cpu",
+        f"proxies={root / 'training' / 'disp_occ_0'}", f"output_dir={out}", *extra]))
+
+
+def csv_rows(out: Path) -> list[dict[str, str]]:
+    (path,) = (out / "logs").glob("version_*/metrics.csv")
+    with path.open() as f:
+        return list(csv.DictReader(f))
+
+
+# -- loggers ----------------------------------------------------------------------------------
+def test_tensorboard_event_file_holds_the_scalars_and_sample_sheets(root, tmp_path):
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    train(root, tmp_path, "logger=tensorboard", "trainer.max_steps=4", "task.viz_every=2",
+          "trainer.log_every_n_steps=1", "task.val_split=testing")
+    (events,) = (tmp_path / "logs").glob("version_0/events.out.tfevents.*")
+    acc = EventAccumulator(str(events), size_guidance={"images": 0, "scalars": 0})
+    acc.Reload()
+    scalars = set(acc.Tags()["scalars"])
+    assert {"train/loss", "val/all_d1", "val/noc_epe"} <= scalars
+    assert any(tag.startswith("lr-") for tag in scalars)  # the learning-rate monitor
+    assert [e.step for e in acc.Scalars("train/loss")] == [0, 1, 2, 3]
+    images = acc.Images("train/sample")
+    assert [e.step for e in images] == [2, 4]
+    # the sheet: 2 x 2 panels of the 64 x 128 crop (image, proxy; prediction, error)
+    assert (images[0].width, images[0].height) == (256, 128)
+
+
+@pytest.mark.parametrize("kind", ["wandb", "mlflow"])
+def test_a_missing_logger_package_names_the_install_line(kind, monkeypatch):
+    import importlib.util
+
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec",
+                        lambda name, *a: None if name == kind else real(name, *a))
+    with pytest.raises(MissingPackageError, match=rf"pip install 'revlight\[{kind}\]'"):
+        build_logger({"type": kind}, ".")
+
+
+def test_unknown_logger_type_lists_the_known_ones():
+    with pytest.raises(ValueError, match="unknown logger type 'neptune'; known: " +
+                       ", ".join(LOGGER_TYPES)):
+        build_logger({"type": "neptune"}, ".")
+
+
+def test_a_missing_logger_package_is_one_line_on_the_command_line(tmp_path):
+    import subprocess
+    import sys
+
+    code = ("import importlib.util, sys; real = importlib.util.find_spec; "
+            "importlib.util.find_spec = lambda n, *a: None if n == 'tensorboard' else real(n, *a); "
+            "sys.argv = ['revlight', 'task=train_stereo', 'backbone=stereodepth', "
+            f"'logger=tensorboard', 'output_dir={tmp_path}', 'proxies={tmp_path}', "
+            f"'data.root={tmp_path / 'none'}']; "
+            "from revlight.app import main; main()")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          env={"REVLIGHT_NO_PLUGINS": "1", **__import__("os").environ})
+    assert done.returncode == 1, done.stderr
+    assert done.stderr.strip().splitlines()[-1].startswith("error: logger=tensorboard needs")
+    assert "Traceback" not in done.stderr
+
+
+# -- callbacks --------------------------------------------------------------------------------
+def test_best_checkpoint_follows_the_validation_metric(root, tmp_path):
+    train(root, tmp_path, "logger=csv", "trainer.max_steps=8", "task.val_split=testing",
+          "task.lr=1e-3")  # 4 epochs of 2 steps, a validation after each
+    scores = [float(r["val/all_d1"]) for r in csv_rows(tmp_path) if r.get("val/all_d1")]
+    assert len(scores) == 4
+    best = torch.load(tmp_path / "checkpoints" / "best.ckpt", weights_only=True)
+    (state,) = [v for k, v in best["callbacks"].items() if "BestCheckpoint" in k]
+    assert state["best_model_score"].item() == pytest.approx(min(scores), abs=1e-4)
+    assert best["global_step"] == 2 * (1 + scores.index(min(scores)))
+    assert (tmp_path / "checkpoints" / "last.ckpt").is_file()
+
+
+def test_no_best_checkpoint_without_validation(root, tmp_path):
+    train(root, tmp_path, "logger=none", "trainer.max_steps=2")
+    assert sorted(p.name for p in (tmp_path / "checkpoints").iterdir()) == ["last.ckpt"]
+
+
+def test_early_stopping_stops_when_the_metric_stalls(root, tmp_path):
+    # at a zero rate nothing improves: patience 1 stops after the second validation
+    result = train(root, tmp_path, "logger=none", "trainer.max_steps=20",
+                   "task.val_split=testing", "callbacks=early_stopping",
+                   "callbacks.early_stopping.patience=1", "task.lr=0")
+    assert result["steps"] == 4
+
+
+def test_extra_callbacks_by_target(root, tmp_path):
+    # Lightning's Timer with no time left stops the training before its first step
+    timer = "{_target_: lightning.pytorch.callbacks.Timer, duration: {seconds: 0}}"
+    for option in (f"+callbacks.extra.timer={timer}", f"+trainer.callbacks=[{timer}]"):
+        result = train(root, tmp_path / option[1:8], "logger=none", "trainer.max_steps=4", option)
+        assert result["steps"] == 0, option
+    cfg = revlight.compose(["+callbacks.extra.bad={name: x}"])
+    with pytest.raises(ValueError, match="callbacks.extra.bad needs a _target_"):
+        build_callbacks(cfg.callbacks, tmp_path, 10, validates=False, has_logger=False)
+
+
+# -- optimisers and schedules -----------------------------------------------------------------
+def params() -> list[torch.nn.Parameter]:
+    return [torch.nn.Parameter(torch.zeros(3))]
+
+
+def test_optimizers_by_name_and_target():
+    assert type(build_optimizer(params(), None, 1e-4)) is torch.optim.Adam
+    for name, cls in (("adam", torch.optim.Adam), ("adamw", torch.optim.AdamW),
+                      ("sgd", torch.optim.SGD)):
+        cfg = revlight.compose([f"optimizer={name}"]).optimizer
+        from omegaconf import OmegaConf
+
+        opt = build_optimizer(params(), OmegaConf.to_container(cfg), 2e-3)
+        assert type(opt) is cls and opt.defaults["lr"] == 2e-3
+    adam = build_optimizer(params(), {"name": "adam", "betas": [0.8, 0.9]}, 1e-4)
+    assert adam.defaults["betas"] == (0.8, 0.9)
+    radam = build_optimizer(params(), {"_target_": "torch.optim.RAdam"}, 1e-3)
+    assert type(radam) is torch.optim.RAdam
+    with pytest.raises(ValueError, match="unknown optimizer 'lion'; known: adam, adamw, sgd"):
+        build_optimizer(params(), {"name": "lion"}, 1e-3)
+    with pytest.raises(ValueError, match="not a torch.optim.Optimizer"):
+        build_optimizer(params(), {"_target_": "torch.nn.Linear"}, 1e-3)
+
+
+def rates(scheduler_cfg: dict, steps: int, **kw) -> list[float]:
+    opt = torch.optim.SGD(params(), lr=0.1, momentum=0.9)
+    entry = build_scheduler(opt, scheduler_cfg, milestones=kw.get("milestones", [2]),
+                            factor=0.5, milestone_interval="step", total_steps=steps)
+    out = []
+    for _ in range(steps):
+        out.append(opt.param_groups[0]["lr"])
+        opt.step()
+        if entry is not None:
+            entry["scheduler"].step()
+    return out
+
+
+def test_schedules():
+    assert rates({"name": "multistep"}, 4) == pytest.approx([0.1, 0.1, 0.05, 0.05])
+    assert rates(None, 4) == pytest.approx([0.1, 0.1, 0.05, 0.05])  # the default
+    assert rates({"name": "none"}, 3) == pytest.approx([0.1] * 3)
+    cosine = rates({"name": "cosine", "min_lr": 0.0}, 4)
+    assert cosine == pytest.approx([0.1 * (1 + math.cos(math.pi * t / 4)) / 2 for t in range(4)])
+    cycle = rates({"name": "onecycle", "pct_start": 0.5}, 10)
+    assert cycle[0] == pytest.approx(0.1 / 25) and max(cycle) == pytest.approx(0.1, rel=0.05)
+    assert cycle.index(max(cycle)) in (4, 5) and cycle[-1] < cycle[0]
+    with pytest.raises(ValueError, match="unknown scheduler 'step'; known: multistep, cosine"):
+        rates({"name": "step"}, 2)
+
+
+def test_training_follows_the_chosen_optimizer_and_schedule(root, tmp_path):
+    train(root, tmp_path, "logger=csv", "trainer.max_steps=4", "trainer.log_every_n_steps=1",
+          "optimizer=sgd", "scheduler=cosine", "task.lr=0.01")
+    logged = [float(r["lr-SGD"]) for r in csv_rows(tmp_path) if r.get("lr-SGD")]
+    assert logged == pytest.approx([0.01 * (1 + math.cos(math.pi * t / 4)) / 2 for t in range(4)])
+    ckpt = torch.load(tmp_path / "checkpoints" / "last.ckpt", weights_only=True)
+    assert ckpt["hyper_parameters"]["optimizer"]["name"] == "sgd"
+    assert "momentum" in ckpt["optimizer_states"][0]["param_groups"][0]
+
+
+def test_mcn_training_takes_the_optimizer_and_schedule(root, tmp_path):
+    proxies = root / "training" / "disp_occ_0"
+    result = run(revlight.compose([
+        "task=train_mcn", *data_overrides(root), "completion.width=0.25", "task.crop=[64,128]",
+        f"proxies={proxies}", f"task.proxies_right={proxies}", "trainer.max_steps=2",
+        "logger=none", "optimizer=adamw", "scheduler=none", f"output_dir={tmp_path}"]))
+    assert result["steps"] == 2
+    ckpt = torch.load(tmp_path / "checkpoints" / "last.ckpt", weights_only=True)
+    assert ckpt["hyper_parameters"]["optimizer"]["name"] == "adamw"
+    assert ckpt["lr_schedulers"] == []
+
+
+# -- fine-tuning and resuming -----------------------------------------------------------------
+def weights(state: dict, prefix: str = "backbone.") -> dict[str, torch.Tensor]:
+    return {k[len(prefix):]: v for k, v in state.items() if k.startswith(prefix)
+            and "running_" not in k and "num_batches" not in k}
+
+
+def test_init_ckpt_starts_from_the_given_weights(root, tmp_path):
+    first = tmp_path / "first"
+    train(root, first, "logger=none", "trainer.max_steps=2", "task.lr=1e-3")
+    start = weights(torch.load(first / "checkpoints" / "last.ckpt", weights_only=True)["state_dict"])
+    # at a zero rate the weights stay those it started from
+    tuned = tmp_path / "tuned"
+    train(root, tuned, "logger=none", "trainer.max_steps=2", "task.lr=0",
+          f"init_ckpt={first / 'checkpoints' / 'last.ckpt'}")
+    after = weights(torch.load(tuned / "checkpoints" / "last.ckpt", weights_only=True)["state_dict"])
+    assert all(torch.equal(after[k], v) for k, v in start.items())
+    fresh = tmp_path / "fresh"
+    train(root, fresh, "logger=none", "trainer.max_steps=2", "task.lr=0")
+    other = weights(torch.load(fresh / "checkpoints" / "last.ckpt", weights_only=True)["state_dict"])
+    assert not all(torch.equal(other[k], v) for k, v in start.items())
+
+
+def test_init_ckpt_reads_the_authors_format(root, tmp_path):
+    torch.manual_seed(7)
+    net = revlight.build("backbone", "stereodepth", max_disp=48)
+    released = {"epoch": 10, "state_dict": {f"module.{k}": v for k, v in net.state_dict().items()}}
+    torch.save(released, tmp_path / "authors.tar")
+    train(root, tmp_path / "t", "logger=none", "trainer.max_steps=1", "task.lr=0",
+          f"init_ckpt={tmp_path / 'authors.tar'}")
+    after = weights(torch.load(tmp_path / "t" / "checkpoints" / "last.ckpt",
+                               weights_only=True)["state_dict"])
+    expected = {k: v for k, v in net.state_dict().items() if k in after}
+    assert expected and all(torch.equal(after[k], v) for k, v in expected.items())
+
+
+def test_init_ckpt_that_does_not_fit_names_the_file(root, tmp_path):
+    torch.save({"state_dict": {"module.conv.weight": torch.zeros(1)}}, tmp_path / "other.tar")
+    with pytest.raises(DataError, match=r"other.tar.*does not fit backbone 'stereodepth'"):
+        train(root, tmp_path / "t", "logger=none", "trainer.max_steps=1",
+              f"init_ckpt={tmp_path / 'other.tar'}")
+
+
+def test_ckpt_path_resumes_from_another_runs_checkpoint(root, tmp_path):
+    first = tmp_path / "first"
+    train(root, first, "logger=none", "trainer.max_steps=2")
+    ckpt = first / "checkpoints" / "last.ckpt"
+    result = train(root, tmp_path / "second", "logger=csv", "trainer.max_steps=4",
+                   "trainer.log_every_n_steps=1", f"ckpt_path={ckpt}")
+    assert result["steps"] == 4
+    steps = sorted({int(r["step"]) for r in csv_rows(tmp_path / "second") if r.get("train/loss")})
+    assert steps == [2, 3]  # only the steps after the checkpoint's
+    with pytest.raises(DataError, match="missing.ckpt.*no such checkpoint"):
+        train(root, tmp_path / "third", "logger=none", f"ckpt_path={tmp_path / 'missing.ckpt'}")
