@@ -153,6 +153,128 @@ def training_sheet(image: np.ndarray, proxy: np.ndarray, prediction: np.ndarray,
     return stack_rows(top, bottom)
 
 
+def _text(canvas: np.ndarray, text: str, x: int, y: int, scale: float = 0.35) -> None:
+    """Dark ``text`` on a light canvas, its baseline at (x, y), in place."""
+    import cv2
+
+    cv2.putText(canvas, text, (x, y), cv2.FONT_HERSHEY_SIMPLEX, scale, (20, 20, 20), 1,
+                cv2.LINE_AA)
+
+
+def colour_bar(width: int, top: float, unit: str = "px", height: int = 12,
+               mark: float | None = None) -> np.ndarray:
+    """The KITTI colour scale from 0 to ``top`` with ticks and ``unit``, ``width`` wide.
+
+    Args:
+        width: width of the picture (pixels).
+        top: the value at the right end (the sheet's fixed scale).
+        unit: the values' unit, written after the ticks.
+        height: height of the colour strip; the labels add 16 px.
+        mark: a value drawn as a black tick across the strip (e.g. the consensus's gamma).
+
+    Returns:
+        (height + 16) x width x 3 uint8 RGB on white.
+    """
+    import cv2
+
+    values = np.linspace(1e-6, top, width)[None].repeat(height, 0)
+    strip = colorize_disparity(values, top)
+    labels = np.full((16, width, 3), 255, np.uint8)
+    for tick in _ticks(0.0, top):
+        if tick > top + 1e-9:
+            continue
+        x = int(round(tick / top * (width - 1))) if top > 0 else 0
+        labels[:3, max(x - 0, 0):x + 1] = 0
+        text = f"{tick:g}"
+        (tw, _), _ = cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, 0.35, 1)
+        _text(labels, text, int(np.clip(x - tw // 2, 0, width - tw)), 13)
+    if mark is not None and 0 <= mark <= top:
+        x = int(round(mark / top * (width - 1)))
+        strip[:, max(x - 1, 0):x + 1] = 0
+    (uw, _), _ = cv2.getTextSize(unit, cv2.FONT_HERSHEY_SIMPLEX, 0.35, 1)
+    labels[3:, width - uw - 4:] = 255
+    _text(labels, unit, width - uw - 2, 13)
+    return np.concatenate([strip, labels], 0)
+
+
+def error_legend(width: int) -> np.ndarray:
+    """The legend of :func:`error_image`: its ten colours and the error range of each, in
+    units of the D1 threshold (3 px and 5% of the ground truth: 1 is the threshold).
+
+    Returns:
+        30 x width x 3 uint8 RGB on white.
+    """
+    legend = np.full((30, width, 3), 255, np.uint8)
+    box = width / len(_ERROR_MAP)
+    for i, (low, high, colour) in enumerate(_ERROR_MAP):
+        x0, x1 = int(round(i * box)), int(round((i + 1) * box))
+        legend[:12, x0:x1] = colour
+        text = f"{low:.2g}+" if not np.isfinite(high) else f"{low:.2g}"
+        _text(legend, text, x0 + 2, 24, 0.3)
+    return legend
+
+
+def frame_sheet(image: np.ndarray, prediction: np.ndarray, max_disp: float,
+                gt: np.ndarray | None = None, gt_noc: np.ndarray | None = None,
+                name: str = "prediction") -> np.ndarray:
+    """One frame's prediction at a glance, on a fixed colour scale.
+
+    Rows: the left image; the ground truth where there is one; the prediction (its density);
+    where there is ground truth, the error image (the frame's D1) with its legend; the colour
+    bar of the disparities from 0 to ``max_disp`` px. Every frame of a dataset drawn with the
+    same ``max_disp`` shares one scale, so the sheets compare.
+
+    Args:
+        image: H x W x 3 RGB (float in [0, 1] or uint8).
+        prediction: H x W disparity, px (0 = none).
+        max_disp: top of the colour scale, px (the dataset's ``max_disp``).
+        gt, gt_noc: H x W ground truth (all, non-occluded), 0 = none; None: not drawn.
+        name: the prediction's label.
+
+    Returns:
+        uint8 RGB, W wide.
+    """
+    prediction = np.asarray(prediction, np.float64)
+    width = prediction.shape[1]
+    density = 100.0 * float((prediction > 0).mean())
+    rows = [_label(stack_rows(np.asarray(image)), "left image")]
+    if gt is not None:
+        rows.append(_label(colorize_disparity(gt, max_disp), "ground truth"))
+    rows.append(_label(colorize_disparity(prediction, max_disp), f"{name} ({density:.0f}% dense)"))
+    if gt is not None:
+        gt = np.asarray(gt, np.float64)
+        valid = (gt > 0) & (prediction > 0)
+        error = np.abs(gt - prediction)
+        wrong = valid & (error > 3) & (error > 0.05 * gt)
+        d1 = 100.0 * wrong.sum() / max(int(valid.sum()), 1)
+        rows.append(_label(error_image(prediction, gt, gt_noc), f"error (D1 {d1:.1f}%)"))
+        rows.append(error_legend(width))
+    rows.append(colour_bar(width, max_disp, "px"))
+    return stack_rows(*rows)
+
+
+def variance_sheet(image: np.ndarray, consensus: np.ndarray, variance: np.ndarray,
+                   max_disp: float, gamma: float | None = None) -> np.ndarray:
+    """A consensus at a glance: the image, the consensus proxy (0 .. ``max_disp`` px) and the
+    variance of the inferences on a fixed scale (0 .. 4 gamma px^2, gamma marked on its bar:
+    the pixels left of it are kept).
+
+    Returns:
+        uint8 RGB, W wide.
+    """
+    variance = np.asarray(variance, np.float64)
+    width = variance.shape[1]
+    top = 4.0 * gamma if gamma and np.isfinite(gamma) else max(float(variance.max()), 1e-3)
+    density = 100.0 * float((np.asarray(consensus) > 0).mean())
+    return stack_rows(
+        _label(stack_rows(np.asarray(image)), "image"),
+        _label(colorize_disparity(consensus, max_disp), f"consensus ({density:.0f}% dense)"),
+        colour_bar(width, max_disp, "px"),
+        _label(colorize_disparity(np.clip(variance, 1e-6, None), top), "variance"),
+        colour_bar(width, top, "px^2", mark=gamma if gamma and np.isfinite(gamma) else None),
+    )
+
+
 # Distinct line colours (RGB) of line_plot's series.
 _SERIES_COLOURS = [(31, 119, 180), (214, 39, 40), (44, 160, 44), (255, 127, 14),
                    (148, 103, 189), (140, 86, 75), (227, 119, 194), (127, 127, 127)]

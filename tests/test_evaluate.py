@@ -85,9 +85,10 @@ def test_pooled_metrics_and_viz(tmp_path):
     dataset_with_predictions(tmp_path, lambda i, p: p + 4.0 * (i == 0))
     results = run_evaluate(tmp_path, ["task.per_image=false", "task.save_viz=true"])
     assert results["all"]["d1"] == pytest.approx(50.0)
-    for name in ("f0_disp.png", "f0_error.png", "f1_disp.png"):
+    # one sheet per frame: image, ground truth, prediction, error, legend (30), bar (28)
+    for name in ("f0.png", "f1.png"):
         picture = io.read_image(tmp_path / "out" / "viz" / name)
-        assert picture.shape == (H, W, 3)
+        assert picture.shape == (4 * H + 30 + 28, W, 3)
 
 
 def test_missing_or_misshapen_prediction_is_named(tmp_path):
@@ -136,3 +137,44 @@ def test_comparison_sheet_lays_out_maps_and_errors():
     np.testing.assert_array_equal(sheet[h:2 * h, :w][corner], colorize_disparity(gt, 40.0)[corner])
     with pytest.raises(ValueError, match="holes"):
         comparison_sheet(image, gt, gt, {"holes": holes[:, :10]})
+
+
+def test_frame_sheet_panels_on_a_fixed_scale():
+    from revlight.viz import colour_bar, error_legend, frame_sheet
+
+    h, w = 40, 160
+    gt = np.tile(np.linspace(5.0, 40.0, w), (h, 1))
+    pred = gt.copy()
+    pred[:, w // 2:] += 10.0  # the right half wrong
+    image = np.full((h, w, 3), 0.5, np.float32)
+    sheet = frame_sheet(image, pred, 64.0, gt, gt)
+    assert sheet.shape == (4 * h + 30 + 28, w, 3) and sheet.dtype == np.uint8
+    below = slice(h - 12, h)  # rows clear of the labels
+    panel = lambda i: sheet[i * h:(i + 1) * h][below]  # noqa: E731
+    np.testing.assert_array_equal(panel(1), colorize_disparity(gt, 64.0)[below])  # ground truth
+    np.testing.assert_array_equal(panel(2), colorize_disparity(pred, 64.0)[below])  # prediction
+    np.testing.assert_array_equal(panel(3), error_image(pred, gt, gt)[below])  # error
+    assert (panel(3)[:, : w // 2] == (49, 54, 149)).all()  # the exact half: the smallest error
+    np.testing.assert_array_equal(sheet[4 * h:4 * h + 30], error_legend(w))
+    np.testing.assert_array_equal(sheet[-28:], colour_bar(w, 64.0, "px"))
+    # the scale is fixed: a frame with other values colours 20 px as this one does
+    other = frame_sheet(image, np.full((h, w), 20.0), 64.0)
+    assert other.shape == (2 * h + 28, w, 3)  # no ground truth: no ground truth, error, legend
+    assert (other[h:2 * h][below] == colorize_disparity(np.full((1, 1), 20.0), 64.0)[0, 0]).all()
+    bar = colour_bar(w, 64.0, "px")[:12]
+    np.testing.assert_array_equal(bar[0, -1], colorize_disparity(np.full((1, 1), 64.0), 64.0)[0, 0])
+
+
+def test_variance_sheet_marks_gamma():
+    from revlight.viz import variance_sheet
+
+    h, w = 30, 120
+    consensus = np.full((h, w), 10.0)
+    variance = np.tile(np.linspace(0, 12.0, w), (h, 1))
+    sheet = variance_sheet(np.zeros((h, w, 3)), consensus, variance, 64.0, gamma=3.0)
+    assert sheet.shape == (3 * h + 2 * 28, w, 3)
+    bar = sheet[-28:-16]  # the variance's bar, 0 .. 4 gamma = 12 px^2
+    x = int(round(3.0 / 12.0 * (w - 1)))
+    assert (bar[:, x] == 0).all()  # gamma marked in black
+    np.testing.assert_array_equal(sheet[2 * h + 28:3 * h + 28][-5:, -40:],
+                                  colorize_disparity(np.clip(variance, 1e-6, None), 12.0)[-5:, -40:])

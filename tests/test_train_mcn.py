@@ -71,6 +71,11 @@ def test_distill_writes_consensus_resumes_and_measures(trained):
     assert [os.stat(f).st_mtime_ns for f in files] == stamps
     run(revlight.compose([*overrides, "task.overwrite=true"]))
     assert [os.stat(f).st_mtime_ns for f in files] != stamps
+    # the pictures: image, consensus and its bar, variance and its bar (28 px each)
+    run(revlight.compose([*overrides, "task.overwrite=true", "task.save_viz=true"]))
+    sheets = sorted((dist / "viz").glob("*.png"))
+    assert [f.stem for f in sheets] == [f.stem for f in files]
+    assert io.read_image(sheets[0]).shape == (3 * 64 + 2 * 28, 128, 3)
 
 
 def test_tasks_name_what_they_miss(trained, tmp_path):

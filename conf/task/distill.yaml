@@ -2,6 +2,7 @@
 # The consensus group sets n, gamma, p, R and A; trainer.* picks devices (several split frames).
 name: distill        # registered task
 overwrite: false     # recompute frames whose consensus file exists (false: resume)
+save_viz: false      # also write a sheet per frame: image, consensus, variance (viz/<id>.png)
 save_variance: true  # also write the variance of the inferences (variance/<id>.png, px^2 x 256)
 num_workers: 0       # loader processes reading the frames
 right: false         # also distill the right view (consensus_right/, variance_right/) from task.proxies_right, for stereo flip-and-swap (the pipeline sets it)

@@ -1,5 +1,5 @@
 # Disparities of ckpt=PATH for left=FILE right=FILE, or for every frame of data.split.
 name: predict     # registered task
 device: auto      # auto (CUDA when available), cpu, cuda, ...
-save_viz: false   # also write KITTI colour maps to output_dir/viz/
+save_viz: false   # also write a sheet per frame (image, prediction, colour bar; ground truth and error where there are) to output_dir/viz/<id>.png
 overwrite: false  # recompute frames whose prediction exists (false: resume)

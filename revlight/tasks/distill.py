@@ -9,7 +9,9 @@ px^2, x 256, clipped at 255.99). With ``task.right`` it also writes the right vi
 right-view proxies ``task.proxies_right`` (as the authors' code distills the right view,
 for the stereo networks' flip-and-swap; ``task.right_mirror`` mirrors both first and the
 result back, so the network sees a left-like view). Frames whose files exist are kept
-(resumable) unless ``task.overwrite``. It runs in Lightning's predict loop, so ``trainer.devices=N`` (or
+(resumable) unless ``task.overwrite``. With ``task.save_viz`` it also writes a sheet per frame
+and view, ``viz/<id>.png`` (``viz_right/``): the image, the consensus (0 .. the dataset's
+``max_disp`` px) and the variance of the inferences (0 .. 4 gamma px^2, gamma marked). It runs in Lightning's predict loop, so ``trainer.devices=N`` (or
 several nodes) split the frames between processes. Where the dataset has ground truth, the
 statistics of the paper's Table 1 go to ``metrics.json`` / ``metrics.md`` and are printed.
 """
@@ -50,12 +52,16 @@ class DistillModule(FrameModule):
         channels_last: on the CPU, hold the network's weights channels-last, so its
             convolutions run in that layout (faster there, ``benchmarks/consensus.py``; the
             maps differ from the default layout's by float rounding, ~1e-6 px).
+        viz: None, or ``(max_disp, gamma)``: write each view's sheet (``viz/<id>.png``) on that
+            disparity scale with gamma marked on the variance's.
     """
 
     def __init__(self, net: torch.nn.Module, consensus: Any, out: Path, save_variance: bool = True,
                  overwrite: bool = False, seed: int = 0, right: bool = False,
-                 right_mirror: bool = False, channels_last: bool = False) -> None:
+                 right_mirror: bool = False, channels_last: bool = False,
+                 viz: tuple[float, float] | None = None) -> None:
         super().__init__()
+        self.viz = viz
         self.net, self.consensus = net.eval(), consensus
         self.out, self.save_variance, self.overwrite, self.seed = out, save_variance, overwrite, seed
         self.right, self.right_mirror, self.channels_last = right, right_mirror, channels_last
@@ -70,6 +76,8 @@ class DistillModule(FrameModule):
             paths["consensus" + suffix] = self.out / f"consensus{suffix}" / f"{sample_id}.png"
             if self.save_variance:
                 paths["variance" + suffix] = self.out / f"variance{suffix}" / f"{sample_id}.png"
+            if self.viz is not None:
+                paths["viz" + suffix] = self.out / f"viz{suffix}" / f"{sample_id}.png"
         return paths
 
     def _views(self, batch: dict[str, Any], sample_id: str):
@@ -100,6 +108,13 @@ class DistillModule(FrameModule):
             if self.save_variance:
                 io.write_disparity(paths["variance" + suffix],
                                    variance[0, 0].clamp(0, VARIANCE_MAX).cpu().numpy())
+            if self.viz is not None:
+                from revlight.viz import variance_sheet
+
+                shown = image.flip(-1) if mirrored else image  # as the view is, unmirrored
+                io.write_image(paths["viz" + suffix], variance_sheet(
+                    shown[0].permute(1, 2, 0).float().cpu().numpy(), proxy[0, 0].cpu().numpy(),
+                    variance[0, 0].float().cpu().numpy(), *self.viz))
         return {"id": sample_id, "done": True}
 
 
@@ -107,7 +122,7 @@ def distill(cfg: Any) -> dict[str, dict[str, float]] | None:
     """The task: consensus proxies of every frame of ``data``."""
     from revlight.completion.module import load_completion
     from revlight.metrics import format_table
-    from revlight.tasks.evaluate import score_folder
+    from revlight.tasks.evaluate import score_folder, viz_scale
     from revlight.tasks.proxies import TABLE1_COLUMNS
 
     out = output_dir(cfg)
@@ -131,7 +146,9 @@ def distill(cfg: Any) -> dict[str, dict[str, float]] | None:
     module = DistillModule(net, consensus, out, bool(cfg.task.save_variance),
                            bool(cfg.task.overwrite), int(cfg.seed), right,
                            bool(cfg.task.get("right_mirror", False)),
-                           bool(cfg.task.get("channels_last", True)))
+                           bool(cfg.task.get("channels_last", True)),
+                           viz=(viz_scale(cfg), float(cfg.consensus.get("gamma") or float("inf")))
+                           if cfg.task.get("save_viz", False) else None)
     trainer, _, _ = predict_frames(cfg, module, dataset, out, "distill", int(cfg.task.num_workers))
     if not trainer.is_global_zero:
         return None

@@ -2,8 +2,10 @@
 
 Reads ``predictions=DIR`` (``<id>.png``, 16-bit x256, 0 = invalid, one per sample of
 ``data.split``), and writes ``metrics.json`` and ``metrics.md`` under ``output_dir``, and
-prints the table. With ``task.save_viz=true`` it also writes, per frame, the colour-mapped
-prediction and the KITTI error image under ``output_dir/viz/``. It runs in Lightning's
+prints the table. With ``task.save_viz=true`` it also writes, per frame, a sheet under
+``output_dir/viz/<id>.png``: the image, the ground truth, the prediction, the KITTI error image
+with its legend, and the colour bar, every frame on one scale (the network's ``max_disp``, else
+the dataset's). It runs in Lightning's
 predict loop (``revlight.tasks.frames``): ``trainer=ddp trainer.devices=N`` split the frames
 between processes, and the metrics are summed over them (equal to a one-process run's).
 """
@@ -51,7 +53,7 @@ class EvaluateModule(FrameModule):
         regions: the dataset's disparity regions (``all`` and, where it has them, ``noc``,
             ``obj``), which the depth metrics measure too.
         model: the stereo network to run where a prediction is missing (None: an error).
-        out, save_viz: the task's output folder, and whether to write the pictures of
+        out, save_viz: the task's output folder, and whether to write the sheets of
             :func:`save_frame_viz` there.
         per_image, max_depth: see :class:`revlight.metrics.DepthMetrics`.
         sync: sum the metrics over the processes when computed (False: this process's
@@ -61,11 +63,12 @@ class EvaluateModule(FrameModule):
     def __init__(self, predictions: Path, calibrated: bool, regions: tuple[str, ...] = ("all",),
                  model: torch.nn.Module | None = None, out: Path | None = None,
                  save_viz: bool = False, per_image: bool = True, max_depth: float = 80.0,
-                 sync: bool = True) -> None:
+                 sync: bool = True, viz_max_disp: float = 192.0) -> None:
         super().__init__()
         from revlight.metrics import DepthMetrics, RegionMetrics
 
         self.predictions, self.model, self.out, self.save_viz = predictions, model, out, save_viz
+        self.viz_max_disp = float(viz_max_disp)
         self.disparity = RegionMetrics(per_image=per_image, sync_on_compute=sync)
         self.depth = torch.nn.ModuleDict(
             {region: DepthMetrics(per_image=per_image, max_depth=max_depth, sync_on_compute=sync)
@@ -97,9 +100,7 @@ class EvaluateModule(FrameModule):
                 target, mask = targets[region]
                 metric.update(pred, target, focal, baseline, region=mask)
         if self.save_viz and self.out is not None:
-            save_frame_viz(self.out / "viz", sample_id, pred[0, 0].cpu().numpy(),
-                           gt[0, 0].cpu().numpy(),
-                           None if gt_noc is None else gt_noc[0, 0].cpu().numpy())
+            save_frame_viz(self.out / "viz" / f"{sample_id}.png", batch, pred, self.viz_max_disp)
         return {"id": sample_id, "done": done}
 
     def compute(self) -> dict[str, dict[str, float]]:
@@ -158,15 +159,26 @@ def evaluate_folder(
     return trainer, module.compute()
 
 
-def save_frame_viz(folder: Path, sample_id: str, pred: np.ndarray, gt: np.ndarray,
-                   gt_noc: np.ndarray | None) -> None:
-    """``<id>_disp.png`` (KITTI colours, scaled to the ground truth's range) and
-    ``<id>_error.png`` (KITTI error image)."""
-    from revlight.viz import colorize_disparity, error_image
+def save_frame_viz(path: Path, batch: dict[str, Any], pred: torch.Tensor, max_disp: float,
+                   name: str = "prediction") -> None:
+    """The frame's sheet (``revlight.viz.frame_sheet``: image, ground truth where the batch has
+    it, prediction, error and legend, colour bar from 0 to ``max_disp`` px) at ``path``."""
+    from revlight.viz import frame_sheet
 
-    top = float(gt[gt > 0].max()) if (gt > 0).any() else None
-    io.write_image(folder / f"{sample_id}_disp.png", colorize_disparity(pred, top))
-    io.write_image(folder / f"{sample_id}_error.png", error_image(pred, gt, gt_noc))
+    def plane(key: str) -> np.ndarray | None:
+        value = batch.get(key)
+        return None if value is None else value[0, 0].float().cpu().numpy()
+
+    image = batch["left"][0].permute(1, 2, 0).float().cpu().numpy()
+    io.write_image(path, frame_sheet(image, pred[0, 0].float().cpu().numpy(), max_disp,
+                                     plane("gt"), plane("gt_noc"), name))
+
+
+def viz_scale(cfg: Any, model: Any = None) -> float:
+    """The fixed top of the pictures' disparity scale: the network's ``max_disp``, else the
+    dataset's, else KITTI's 192 px."""
+    value = getattr(model, "max_disp", None) or (cfg.get("data") or {}).get("max_disp")
+    return float(value or 192)
 
 
 def evaluate(cfg: Any) -> dict[str, dict[str, float]] | None:
@@ -185,6 +197,7 @@ def evaluate(cfg: Any) -> dict[str, dict[str, float]] | None:
         model, predictions = load_model(cfg), out / "predictions"
     trainer, results = evaluate_folder(cfg, dataset, Path(predictions), out, model=model,
                                        save_viz=bool(cfg.task.save_viz),
+                                       viz_max_disp=viz_scale(cfg, model),
                                        per_image=bool(cfg.task.per_image),
                                        max_depth=float(cfg.task.max_depth))
     if not trainer.is_global_zero:

@@ -4,8 +4,8 @@ Reads ``ckpt=PATH`` (a ``task=train_stereo`` checkpoint, or the authors' release
 a state_dict, then with ``backbone=NAME`` naming the network) and either ``left=FILE
 right=FILE`` or the ``data`` split. Each pair is padded on the top and right to the network's
 multiple and the prediction cropped back; writes ``output_dir/predictions/<id>.png`` (16-bit,
-disparity x 256) atomically, and with ``task.save_viz`` the KITTI colour map as
-``output_dir/viz/<id>.png``. Frames whose prediction exists are kept unless
+disparity x 256) atomically, and with ``task.save_viz`` the frame's sheet as
+``output_dir/viz/<id>.png`` (on one scale: the network's ``max_disp``). Frames whose prediction exists are kept unless
 ``task.overwrite``. It runs in Lightning's predict loop (``revlight.tasks.frames``):
 ``trainer=ddp trainer.devices=N`` split the frames between processes.
 """
@@ -69,14 +69,17 @@ class PredictModule(FrameModule):
     Args:
         model: the stereo network (eval mode).
         out: the task's output folder.
-        save_viz: also write the KITTI colour map, ``viz/<id>.png``.
+        save_viz: also write the frame's sheet, ``viz/<id>.png`` (image, ground truth and error
+            where the frame has them, prediction, colour bar from 0 to ``viz_max_disp`` px).
         overwrite: recompute frames whose prediction exists.
+        viz_max_disp: the sheets' fixed scale (px).
     """
 
     def __init__(self, model: torch.nn.Module, out: Path, save_viz: bool = False,
-                 overwrite: bool = False) -> None:
+                 overwrite: bool = False, viz_max_disp: float = 192.0) -> None:
         super().__init__()
         self.model, self.out, self.save_viz, self.overwrite = model.eval(), out, save_viz, overwrite
+        self.viz_max_disp = float(viz_max_disp)
 
     def predict_step(self, batch: dict[str, Any], batch_idx: int) -> dict[str, Any]:
         from revlight.backbones.module import predict_pair
@@ -85,12 +88,13 @@ class PredictModule(FrameModule):
         path = self.out / "predictions" / f"{sample_id}.png"
         if path.is_file() and not self.overwrite:
             return {"id": sample_id, "done": False}
-        disparity = predict_pair(self.model, batch["left"], batch["right"])[0, 0].float().cpu().numpy()
-        io.write_disparity(path, disparity)
+        disparity = predict_pair(self.model, batch["left"], batch["right"])
+        io.write_disparity(path, disparity[0, 0].float().cpu().numpy())
         if self.save_viz:
-            from revlight.viz import colorize_disparity
+            from revlight.tasks.evaluate import save_frame_viz
 
-            io.write_image(self.out / "viz" / f"{sample_id}.png", colorize_disparity(disparity))
+            save_frame_viz(self.out / "viz" / f"{sample_id}.png", batch, disparity,
+                           self.viz_max_disp)
         return {"id": sample_id, "done": True}
 
 
@@ -106,7 +110,10 @@ def predict(cfg: Any) -> dict[str, Any] | None:
         from revlight.data.module import dataset_from_config
 
         frames = dataset_from_config(cfg.data)
-    module = PredictModule(model, out, bool(cfg.task.save_viz), bool(cfg.task.overwrite))
+    from revlight.tasks.evaluate import viz_scale
+
+    module = PredictModule(model, out, bool(cfg.task.save_viz), bool(cfg.task.overwrite),
+                           viz_scale(cfg, model))
     trainer, _, (written, kept) = predict_frames(cfg, module, frames, out, "predict")
     if not trainer.is_global_zero:
         return None
