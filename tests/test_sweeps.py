@@ -54,10 +54,12 @@ def test_a_sweep_and_its_report(data_root, tmp_path, launcher):
     table = (sweep / "report.md").read_text().splitlines()
     assert table[0].startswith("| job | filter.top | noc d1 |")
     assert table[2].startswith(f"| 0 | 0.2 | {jobs['0']['noc']['d1']:.2f} |")
-    plot = io.read_image(sweep / "report.png")
-    assert plot.shape == (480, 720, 3)
-    line = np.all(np.abs(plot * 255 - np.array([31, 119, 180])) < 3, axis=-1)
-    assert line.sum() > 200  # the series is drawn
+    # matplotlib: one panel per metric, lines over the numeric key, PNG and SVG
+    assert io.read_image(sweep / "report.png").shape[2] == 3
+    svg = (sweep / "report.svg").read_text()
+    for metric in ("noc.d1", "noc.epe", "noc.density"):
+        assert f"<!-- {metric} against filter.top -->" in svg
+    assert svg.count('<g id="line2d_') > 3 and result["svg"] == str(sweep / "report.svg")
     assert json.loads((sweep / "report.json").read_text())["swept"] == ["filter.top"]
 
 
@@ -85,9 +87,33 @@ def test_report_of_jobs_without_metrics_and_categorical_values(tmp_path):
     table = (tmp_path / "report.md").read_text()
     assert "| 2 | opencv_sgbm | no metrics.json |" in table
     assert (tmp_path / "report.png").is_file()
+    # a categorical key: grouped bars, one per job with the metric, in each panel
+    svg = (tmp_path / "report.svg").read_text()
+    assert "<!-- noc.d1 against matcher -->" in svg and "<!-- noc.epe against matcher -->" in svg
+    assert "<!-- bm -->" in svg and "<!-- sgm -->" in svg
     with pytest.raises(DataError, match="task.x='gamma' is not a swept key"):
         run(revlight.compose(["task=report", f"sweep_dir={tmp_path}", "task.x=gamma",
                               f"output_dir={tmp_path / 'r'}"]))
+
+
+def test_report_without_matplotlib_draws_one_metric_with_opencv(tmp_path, monkeypatch, capsys):
+    import importlib.util
+
+    for job, top in enumerate((0.2, 0.4)):
+        folder = tmp_path / str(job)
+        (folder / ".hydra").mkdir(parents=True)
+        (folder / ".hydra" / "overrides.yaml").write_text(f"- filter.top={top}\n")
+        (folder / "metrics.json").write_text(json.dumps({"noc": {"d1": 3.0 + job, "epe": 1.0}}))
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec",
+                        lambda name, *a: None if name == "matplotlib" else real(name, *a))
+    run(revlight.compose(["task=report", f"sweep_dir={tmp_path}", "task.metric=noc.d1",
+                          f"output_dir={tmp_path / 'r'}"]))
+    plot = io.read_image(tmp_path / "report.png")
+    assert plot.shape == (480, 720, 3) and not (tmp_path / "report.svg").exists()
+    line = np.all(np.abs(plot * 255 - np.array([31, 119, 180])) < 3, axis=-1)
+    assert line.sum() > 200  # the series is drawn
+    assert "pip install 'revlight[plot]'" in capsys.readouterr().out
 
 
 def test_the_slurm_launcher_config_composes():

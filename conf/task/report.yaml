@@ -1,4 +1,4 @@
-# The summary of a multirun sweep (sweep_dir=DIR): DIR/report.md, report.json, report.png.
+# The summary of a multirun sweep (sweep_dir=DIR): DIR/report.md, report.json, report.png (+ .svg with matplotlib).
 name: report     # registered task
-metric: noc.d1   # <region>.<metric> of each job's metrics.json, plotted against the swept value
+metric: [noc.d1, noc.epe, noc.density]  # <region>.<metric>s of each job's metrics.json, one panel each against the swept value
 x: null          # the swept key along the plot's x axis (null: the first key that varies)

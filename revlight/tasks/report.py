@@ -7,9 +7,12 @@ keys), and writes into ``DIR``:
 
 - ``report.md`` (also printed): one row per job, its swept values and the Noc / All metrics;
 - ``report.json``: the same rows, every metric;
-- ``report.png``: ``task.metric`` (e.g. ``noc.d1``) against the swept key ``task.x`` (default:
-  the first one), one line per combination of the other swept keys; numeric values on a
-  numeric axis, others (``matcher=bm,sgm``) as categories in sweep order.
+- ``report.png`` and ``report.svg`` (with matplotlib, ``pip install 'revlight[plot]'``): one
+  panel per metric of ``task.metric`` (``noc.d1`` or a list, ``[noc.d1,noc.epe,noc.density]``)
+  against the swept key ``task.x`` (default: the first one), one series per combination of the
+  other swept keys: lines over a numeric key, grouped bars over a categorical one
+  (``matcher=bm,sgm``, in sweep order). Without matplotlib: ``report.png`` only, the first
+  metric drawn as lines with OpenCV, and a note saying how to get the full plot.
 
 Jobs with no ``metrics.json`` (failed, still running, or a task that measures nothing) are
 listed as such and left out of the plot.
@@ -95,10 +98,14 @@ def format_report(jobs: list[dict[str, Any]], keys: list[str]) -> str:
     return "\n".join(lines)
 
 
-def plot_sweep(jobs: list[dict[str, Any]], keys: list[str], x: str, metric: str) -> Any:
-    """The plot of ``metric`` against ``x``: one series per combination of the other keys."""
-    from revlight.viz import line_plot
+def sweep_series(jobs: list[dict[str, Any]], keys: list[str], x: str, metric: str
+                 ) -> tuple[dict[str, list[tuple[float, float]]], list[str] | None]:
+    """``metric`` against ``x``: (series name -> [(x, y)], the categories of a categorical
+    ``x`` or None for a numeric one); one series per combination of the other keys.
 
+    Raises:
+        DataError: no job has the metric.
+    """
     raw = [j["overrides"].get(x, "") for j in jobs]
     numeric = all(_number(v) is not None for v in raw)
     categories = list(dict.fromkeys(raw))
@@ -113,9 +120,77 @@ def plot_sweep(jobs: list[dict[str, Any]], keys: list[str], x: str, metric: str)
     if not series:
         raise DataError(Path(x), f"no job of the sweep has the metric {metric!r} in its "
                                  f"metrics.json (regions.metrics such as noc.d1)")
-    labels = None if numeric else {float(i): c for i, c in enumerate(categories)}
+    return series, None if numeric else categories
+
+
+def plot_sweep(jobs: list[dict[str, Any]], keys: list[str], x: str, metric: str) -> Any:
+    """The OpenCV plot of one ``metric`` against ``x`` (without matplotlib)."""
+    from revlight.viz import line_plot
+
+    series, categories = sweep_series(jobs, keys, x, metric)
+    labels = None if categories is None else {float(i): c for i, c in enumerate(categories)}
     return line_plot(series, xlabel=x, ylabel=metric, title=f"{metric} against {x}",
                      xticklabels=labels)
+
+
+def plot_sweep_matplotlib(jobs: list[dict[str, Any]], keys: list[str], x: str,
+                          metrics: list[str], stem: Path) -> list[Path]:
+    """One panel per metric against ``x`` (lines, or grouped bars for a categorical ``x``),
+    written as ``stem.png`` and ``stem.svg``; returns the two paths. Metrics no job has are
+    left out (said on stdout).
+
+    Raises:
+        DataError: no job has any of the metrics.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")  # files only, no display
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    panels, missing = {}, None
+    for metric in metrics:
+        try:
+            panels[metric] = sweep_series(jobs, keys, x, metric)
+        except DataError as exc:
+            missing = missing or exc
+            print(f"no job has {metric}: left out of the plot")
+    if not panels:
+        raise missing or DataError(Path(x), "task.metric names no metric (e.g. noc.d1)")
+    fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 3.4), squeeze=False)
+    for ax, (metric, (series, categories)) in zip(axes[0], panels.items()):
+        if categories is None:
+            for name, points in series.items():
+                xs, ys = zip(*sorted(points))
+                ax.plot(xs, ys, marker="o", label=name)
+        else:
+            width = 0.8 / len(series)
+            for i, (name, points) in enumerate(series.items()):
+                xs, ys = zip(*points)
+                ax.bar(np.asarray(xs) + (i - (len(series) - 1) / 2) * width, ys, width,
+                       label=name)
+            ax.set_xticks(range(len(categories)), categories, rotation=20, ha="right")
+        ax.set_xlabel(x)
+        ax.set_ylabel(metric)
+        ax.set_title(f"{metric} against {x}")
+        ax.grid(alpha=0.3)
+        if len(series) > 1:
+            ax.legend(fontsize="small")
+    fig.tight_layout()
+    paths = [stem.with_suffix(".png"), stem.with_suffix(".svg")]
+    for path in paths:
+        tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
+        fig.savefig(tmp, dpi=120)
+        tmp.replace(path)  # atomic, as every file revlight writes
+    plt.close(fig)
+    return paths
+
+
+def _metrics(value: Any) -> list[str]:
+    """``task.metric`` as a list: one name, a comma-separated string, or a list."""
+    if isinstance(value, str):
+        return [m.strip() for m in value.split(",") if m.strip()]
+    return [str(m) for m in value]
 
 
 def report(cfg: Any) -> dict[str, Any]:
@@ -139,7 +214,16 @@ def report(cfg: Any) -> dict[str, Any]:
         if x not in keys:
             raise DataError(sweep_dir, f"task.x={x!r} is not a swept key of this sweep "
                                        f"(swept: {', '.join(keys) or 'none'})")
-        io.write_image(sweep_dir / "report.png", plot_sweep(jobs, keys, x, str(cfg.task.metric)))
-        files["plot"] = str(sweep_dir / "report.png")
-        print(f"plot of {cfg.task.metric} against {x}: {files['plot']}")
+        import importlib.util
+
+        metrics = _metrics(cfg.task.metric)
+        if importlib.util.find_spec("matplotlib") is not None:
+            png, svg = plot_sweep_matplotlib(jobs, keys, x, metrics, sweep_dir / "report")
+            files["plot"], files["svg"] = str(png), str(svg)
+        else:
+            io.write_image(sweep_dir / "report.png", plot_sweep(jobs, keys, x, metrics[0]))
+            files["plot"] = str(sweep_dir / "report.png")
+            print("(matplotlib is not installed: the first metric only, as lines; pip install "
+                  "'revlight[plot]' for every metric, bars and SVG)")
+        print(f"plot of {', '.join(metrics)} against {x}: {files['plot']}")
     return {"swept": keys, "jobs": jobs, **files}
