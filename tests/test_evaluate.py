@@ -91,6 +91,15 @@ def test_pooled_metrics_and_viz(tmp_path):
         assert picture.shape == (4 * H + 30 + 28, W, 3)
 
 
+def test_pfm_predictions_are_read_where_there_is_no_png(tmp_path):
+    dataset_with_predictions(tmp_path)
+    expected = run_evaluate(tmp_path)
+    for png in sorted((tmp_path / "pred").glob("*.png")):
+        io.write_disparity(png.with_suffix(".pfm"), io.read_disparity(png))
+        png.unlink()
+    assert run_evaluate(tmp_path) == expected
+
+
 def test_missing_or_misshapen_prediction_is_named(tmp_path):
     dataset_with_predictions(tmp_path)
     (tmp_path / "pred" / "f1.png").unlink()

@@ -40,6 +40,29 @@ def test_png16_invalid_stays_zero(tmp_path):
     assert back[1, 2] == pytest.approx(1 / 256)  # tiny positive values stay valid, not 0
 
 
+def test_png16_clipping_is_counted_and_named(tmp_path, caplog):
+    disparity = np.array([[10.0, 255.99, 300.0, 1000.0]], dtype=np.float32)
+    with caplog.at_level("WARNING", logger="revlight"):
+        back = io.read_disparity(io.write_disparity(tmp_path / "d.png", disparity))
+    np.testing.assert_allclose(back, [[10.0, 255.99, 65535 / 256, 65535 / 256]], atol=1 / 512)
+    (record,) = [r for r in caplog.records if "clipped" in r.getMessage()]
+    assert "d.png: 2 value(s) above 255.996 clipped" in record.getMessage()
+    assert "largest 1000.00" in record.getMessage()
+    caplog.clear()
+    with caplog.at_level("WARNING", logger="revlight"):
+        io.write_disparity(tmp_path / "ok.png", np.full((2, 2), 255.99, np.float32))
+    assert not caplog.records  # nothing clipped, nothing said
+
+
+def test_disparity_pfm_keeps_any_value_and_marks_none_with_inf(tmp_path):
+    disparity = np.array([[0.0, 12.5, 300.0], [-1.0, np.nan, 1000.25]], dtype=np.float32)
+    path = io.write_disparity(tmp_path / "d.pfm", disparity)
+    raw = io.read_pfm(path)
+    assert np.isinf(raw[0, 0]) and np.isinf(raw[1, 0]) and np.isinf(raw[1, 1])
+    np.testing.assert_array_equal(io.read_disparity(path),
+                                  [[0.0, 12.5, 300.0], [0.0, 0.0, 1000.25]])
+
+
 def test_png16_errors_name_the_file(tmp_path):
     corrupt = tmp_path / "corrupt.png"
     corrupt.write_bytes(b"\x89PNG\r\n\x1a\n" + b"garbage" * 10)

@@ -63,6 +63,16 @@ def test_predict_pads_and_crops_back_and_evaluate_runs_the_checkpoint(trained, t
     pred = io.read_disparity(tmp_path / "p" / "predictions" / "l.png")
     assert pred.shape == (60, 100) and (pred >= 0).all()
     assert (tmp_path / "p" / "viz" / "l.png").is_file()
+    # the same prediction as float32 PFM (task.format=pfm), which evaluate reads too
+    run(revlight.compose(["task=predict", f"ckpt={ckpt}", f"left={tmp_path / 'l.png'}",
+                          f"right={tmp_path / 'r.png'}", "task.format=pfm",
+                          f"output_dir={tmp_path / 'f'}"]))
+    as_float = io.read_disparity(tmp_path / "f" / "predictions" / "l.pfm")
+    assert np.abs(as_float - pred).max() <= 1 / 512 + 1e-6
+    with pytest.raises(ValueError, match="task.format must be one of png, pfm"):
+        run(revlight.compose(["task=predict", f"ckpt={ckpt}", f"left={tmp_path / 'l.png'}",
+                              f"right={tmp_path / 'r.png'}", "task.format=tiff",
+                              f"output_dir={tmp_path / 'g'}"]))
     results = run(revlight.compose(["task=evaluate", *data_overrides(root, "testing"), f"ckpt={ckpt}",
                                     f"output_dir={tmp_path / 'e'}"]))
     assert set(results) >= {"all", "noc"} and np.isfinite(results["noc"]["epe"])

@@ -3,3 +3,4 @@ name: predict     # registered task
 device: auto      # auto (CUDA when available), cpu, cuda, ...
 save_viz: false   # also write a sheet per frame (image, prediction, colour bar; ground truth and error where there are) to output_dir/viz/<id>.png
 overwrite: false  # recompute frames whose prediction exists (false: resume)
+format: png       # predictions/<id>.png (KITTI 16-bit x 256, up to 255.99 px) or pfm (float32, inf = none, any value)

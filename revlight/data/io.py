@@ -8,6 +8,7 @@ interrupted run never leaves a half-written file under the final name.
 
 from __future__ import annotations
 
+import logging
 import math
 import os
 import re
@@ -16,6 +17,8 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+
+log = logging.getLogger("revlight")
 
 #: KITTI 16-bit PNG disparity: value = round(disparity * 256), 0 = invalid.
 PNG16_SCALE = 256.0
@@ -132,12 +135,18 @@ def read_png16(path: str | os.PathLike, scale: float = PNG16_SCALE, what: str = 
 def write_png16(path: str | os.PathLike, values: np.ndarray, scale: float = PNG16_SCALE) -> Path:
     """Write float H x W as a 16-bit PNG of round(x * scale), atomically.
 
-    Invalid values (<= 0, NaN, inf) become 0; values beyond 65535 / scale are clipped.
+    Invalid values (<= 0, NaN, inf) become 0; values beyond 65535 / scale are clipped to it,
+    with a warning that counts them and names the file (a PFM keeps any value).
     """
     array = np.asarray(values, dtype=np.float64)
     if array.ndim != 2:
         raise DataError(path, f"a 16-bit PNG holds one H x W map, got shape {array.shape}")
     valid = np.isfinite(array) & (array > 0)
+    clipped = int(np.count_nonzero(valid & (array * scale > 65535.5)))
+    if clipped:
+        log.warning("%s: %d value(s) above %.3f clipped to it (the most a 16-bit PNG x %g "
+                    "holds; largest %.2f); write a .pfm to keep them", path, clipped,
+                    65535 / scale, scale, float(array[valid].max()))
     encoded = np.where(valid, np.clip(np.round(array * scale), 1, 65535), 0).astype(np.uint16)
     ok, data = cv2.imencode(".png", encoded)
     if not ok:
@@ -157,7 +166,15 @@ def read_disparity(path: str | os.PathLike) -> np.ndarray:
 
 
 def write_disparity(path: str | os.PathLike, disparity: np.ndarray) -> Path:
-    """Write a disparity map (pixels, 0 = invalid) as a KITTI 16-bit PNG, atomically."""
+    """Write a disparity map (pixels, 0 = invalid) atomically: a KITTI 16-bit PNG, or for a
+    ``.pfm`` path a grey PFM of float32 with inf where there is no value (Middlebury's
+    convention; any value is kept)."""
+    if Path(path).suffix.lower() == ".pfm":
+        array = np.asarray(disparity, dtype=np.float64)
+        if array.ndim != 2:
+            raise DataError(path, f"a disparity PFM holds one H x W map, got shape {array.shape}")
+        valid = np.isfinite(array) & (array > 0)
+        return write_pfm(path, np.where(valid, array, np.inf).astype(np.float32))
     return write_png16(path, disparity)
 
 

@@ -30,8 +30,11 @@ log = logging.getLogger("revlight")
 
 
 def read_prediction(folder: Path, sample_id: str, size: tuple[int, int]) -> torch.Tensor:
-    """The prediction of one frame as 1 x 1 x H x W, checked against the frame's size."""
+    """The prediction of one frame (``<id>.png``, else ``<id>.pfm``) as 1 x 1 x H x W, checked
+    against the frame's size."""
     path = folder / f"{sample_id}.png"
+    if not path.is_file() and (folder / f"{sample_id}.pfm").is_file():
+        path = folder / f"{sample_id}.pfm"
     if not path.is_file():
         raise DataError(path, f"no prediction for frame '{sample_id}' in {folder}")
     disparity = io.read_disparity(path)

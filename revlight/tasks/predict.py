@@ -4,9 +4,9 @@ Reads ``ckpt=PATH`` (a ``task=train_stereo`` checkpoint, or the authors' release
 a state_dict, then with ``backbone=NAME`` naming the network) and either ``left=FILE
 right=FILE`` or the ``data`` split. Each pair is padded on the top and right to the network's
 multiple and the prediction cropped back; writes ``output_dir/predictions/<id>.png`` (16-bit,
-disparity x 256) atomically, and with ``task.save_viz`` the frame's sheet as
-``output_dir/viz/<id>.png`` (on one scale: the network's ``max_disp``). Frames whose prediction exists are kept unless
-``task.overwrite``. It runs in Lightning's predict loop (``revlight.tasks.frames``):
+disparity x 256; ``task.format=pfm``: ``<id>.pfm``, float32) atomically, and with
+``task.save_viz`` the frame's sheet as ``output_dir/viz/<id>.png`` (on one scale: the
+network's ``max_disp``). Frames whose prediction exists are kept unless ``task.overwrite``. It runs in Lightning's predict loop (``revlight.tasks.frames``):
 ``trainer=ddp trainer.devices=N`` split the frames between processes.
 """
 
@@ -63,6 +63,10 @@ def file_pair(left: str, right: str) -> list[dict[str, Any]]:
              "meta": {"id": Path(left).stem}}]
 
 
+#: ``task.format``: the files predictions are written as.
+FORMATS = ("png", "pfm")
+
+
 class PredictModule(FrameModule):
     """The predict step of ``task=predict``: one pair -> ``predictions/<id>.png``.
 
@@ -73,11 +77,17 @@ class PredictModule(FrameModule):
             where the frame has them, prediction, colour bar from 0 to ``viz_max_disp`` px).
         overwrite: recompute frames whose prediction exists.
         viz_max_disp: the sheets' fixed scale (px).
+        file_format: ``png`` (KITTI 16-bit, x 256) or ``pfm`` (float32, any value).
     """
 
     def __init__(self, model: torch.nn.Module, out: Path, save_viz: bool = False,
-                 overwrite: bool = False, viz_max_disp: float = 192.0) -> None:
+                 overwrite: bool = False, viz_max_disp: float = 192.0,
+                 file_format: str = "png") -> None:
         super().__init__()
+        if file_format not in FORMATS:
+            raise ValueError(f"task.format must be one of {', '.join(FORMATS)}, got "
+                             f"{file_format!r}")
+        self.suffix = f".{file_format}"
         self.model, self.out, self.save_viz, self.overwrite = model.eval(), out, save_viz, overwrite
         self.viz_max_disp = float(viz_max_disp)
 
@@ -85,7 +95,7 @@ class PredictModule(FrameModule):
         from revlight.backbones.module import predict_pair
 
         sample_id = batch["meta"]["id"][0]
-        path = self.out / "predictions" / f"{sample_id}.png"
+        path = self.out / "predictions" / f"{sample_id}{self.suffix}"
         if path.is_file() and not self.overwrite:
             return {"id": sample_id, "done": False}
         disparity = predict_pair(self.model, batch["left"], batch["right"])
@@ -113,7 +123,7 @@ def predict(cfg: Any) -> dict[str, Any] | None:
     from revlight.tasks.evaluate import viz_scale
 
     module = PredictModule(model, out, bool(cfg.task.save_viz), bool(cfg.task.overwrite),
-                           viz_scale(cfg, model))
+                           viz_scale(cfg, model), str(cfg.task.get("format", "png")))
     trainer, _, (written, kept) = predict_frames(cfg, module, frames, out, "predict")
     if not trainer.is_global_zero:
         return None
