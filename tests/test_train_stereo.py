@@ -135,3 +135,45 @@ def test_training_on_ground_truth_lowers_the_loss():
         optimizer.step()
         losses.append(loss.item())
     assert np.mean(losses[-3:]) < 0.6 * np.mean(losses[:3]), losses
+
+
+def test_known_checkpoint_by_name_is_found_verified_and_built(trained, tmp_path, monkeypatch,
+                                                             caplog):
+    import dataclasses
+
+    from revlight.backbones import known
+
+    root = trained[0]
+    monkeypatch.setenv("REVLIGHT_CHECKPOINTS", str(tmp_path / "ckpts"))
+    name = "reversing_stereodepth_kitti"
+    left = root / "testing" / "image_2" / "000000_10.png"
+    right = root / "testing" / "image_3" / "000000_10.png"
+    command = ["task=predict", f"ckpt={name}", f"left={left}", f"right={right}"]
+    with pytest.raises(DataError, match=rf"ckpts/{name}.tar: the known checkpoint .* not "
+                                        r"downloaded: get it from https://drive.google.com"):
+        run(revlight.compose([*command, f"output_dir={tmp_path / 'a'}"]))
+    # the authors' format: {"state_dict": {"module.<name>": tensor}}, max_disp 192
+    torch.manual_seed(3)
+    net = revlight.build("backbone", "stereodepth", max_disp=192)
+    (tmp_path / "ckpts").mkdir()
+    path = tmp_path / "ckpts" / f"{name}.tar"
+    torch.save({"state_dict": {f"module.{k}": v for k, v in net.state_dict().items()}}, path)
+    digest = known.sha256_of(path)
+    with caplog.at_level("WARNING", logger="revlight"):
+        run(revlight.compose([*command, f"output_dir={tmp_path / 'b'}"]))  # no digest recorded
+    assert any(digest in r.getMessage() for r in caplog.records)
+    monkeypatch.setitem(known.KNOWN, name, dataclasses.replace(known.KNOWN[name], sha256=digest))
+    run(revlight.compose([*command, f"output_dir={tmp_path / 'c'}"]))
+    got = io.read_disparity(tmp_path / "c" / "predictions" / "000000_10.png")
+    with torch.no_grad():
+        image = lambda p: torch.from_numpy(io.read_image(p)).permute(2, 0, 1)[None]  # noqa: E731
+        from revlight.backbones.module import predict_pair
+
+        expected = predict_pair(net.eval(), image(left), image(right))[0, 0].numpy()
+    assert np.abs(got - expected).max() <= 1 / 512 + 1e-5  # the released network, max_disp 192
+    monkeypatch.setitem(known.KNOWN, name, dataclasses.replace(known.KNOWN[name], sha256="0" * 64))
+    with pytest.raises(DataError, match="is not the recorded 0000"):
+        run(revlight.compose([*command, f"output_dir={tmp_path / 'd'}"]))
+    with pytest.raises(DataError, match="holds a stereodepth, not the chosen backbone=psmnet"):
+        monkeypatch.setitem(known.KNOWN, name, dataclasses.replace(known.KNOWN[name], sha256=digest))
+        run(revlight.compose([*command, "backbone=psmnet", f"output_dir={tmp_path / 'e'}"]))

@@ -30,16 +30,28 @@ log = logging.getLogger("revlight")
 
 def load_model(cfg: Any) -> torch.nn.Module:
     """The backbone of ``cfg.ckpt`` in eval mode: a revlight checkpoint names its network;
-    other formats take the ``backbone`` config's."""
+    other formats take the ``backbone`` config's; a known checkpoint's name
+    (``revlight.backbones.known``) its downloaded, verified file and its entry's network."""
+    from revlight.backbones import known
     from revlight.backbones.loading import backbone_from_checkpoint, read_checkpoint
 
     if cfg.get("ckpt") is None:
         raise DataError(Path("."), "this task needs ckpt=PATH (a train_stereo checkpoint or "
                                    "released weights with backbone=NAME)")
-    path = Path(cfg.ckpt)
+    path, entry = Path(cfg.ckpt), None
+    if not path.exists() and str(cfg.ckpt) in known.KNOWN:
+        path, entry = known.resolve(str(cfg.ckpt))
     checkpoint = read_checkpoint(path)
     hparams = checkpoint.get("hyper_parameters") if isinstance(checkpoint, dict) else None
-    if isinstance(hparams, dict) and isinstance(hparams.get("backbone"), dict):
+    if entry is not None:
+        params = {"name": entry.backbone, **entry.arguments}
+        if cfg.get("backbone") is not None:
+            chosen = OmegaConf.to_container(cfg.backbone, resolve=True)
+            if chosen["name"] != entry.backbone:
+                raise DataError(path, f"holds a {entry.backbone}, not the chosen "
+                                      f"backbone={chosen['name']}: leave backbone= out")
+            params = {**chosen, **entry.arguments}
+    elif isinstance(hparams, dict) and isinstance(hparams.get("backbone"), dict):
         params = dict(hparams["backbone"])
     elif cfg.get("backbone") is not None:
         params = OmegaConf.to_container(cfg.backbone, resolve=True)

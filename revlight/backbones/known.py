@@ -1,0 +1,111 @@
+"""Known released checkpoints: ``ckpt=NAME`` finds a downloaded file by name and verifies it.
+
+Released weights cannot be fetched at run time (revlight never downloads): download the file
+from its ``url`` once and save it as ``<checkpoint dir>/<NAME><suffix>``, the checkpoint dir
+being ``$REVLIGHT_CHECKPOINTS`` or ``~/.cache/revlight/checkpoints``. Then ``ckpt=NAME``
+resolves to that file, checks its sha256 against the recorded one and builds the network the
+entry names (``backbone``, ``arguments``) unless a ``backbone=`` is given. A ``sha256`` of None
+means the digest has not been recorded yet: the file is used, and a warning prints the digest
+it has, to compare with a colleague's copy and to record here.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import logging
+import os
+from pathlib import Path
+from typing import Any
+
+from revlight.data.io import DataError
+
+log = logging.getLogger("revlight")
+
+
+@dataclasses.dataclass(frozen=True)
+class KnownCheckpoint:
+    """One released checkpoint.
+
+    Attributes:
+        backbone: the registered backbone it fits.
+        arguments: the backbone's constructor arguments it was trained with.
+        url: where to download it.
+        source: who released it, and with which paper.
+        suffix: the file's extension as saved (``.tar`` for the authors' releases).
+        sha256: its digest, or None where not recorded yet.
+    """
+
+    backbone: str
+    arguments: dict[str, Any]
+    url: str
+    source: str
+    suffix: str = ".tar"
+    sha256: str | None = None
+
+
+_REVERSING = "Aleotti et al., ECCV 2020 (FilippoAleotti/Reversing): trained on MCN-BM/W-ARC proxies of KITTI raw"
+
+#: name -> the checkpoint. The authors' MCN is a TensorFlow checkpoint, which revlight's
+#: PyTorch monoResMatch does not read; it is not listed.
+KNOWN: dict[str, KnownCheckpoint] = {
+    "reversing_psmnet_kitti": KnownCheckpoint(
+        "psmnet", {"max_disp": 192},
+        "https://drive.google.com/file/d/1J1_VMQd2KmSJINwt6Ejuhi6Q6F8usOYm/view", _REVERSING),
+    "reversing_iresnet_kitti": KnownCheckpoint(
+        "iresnet", {"max_disp": 192},
+        "https://drive.google.com/file/d/1HjkUiHRV9MPcZDVWdWxRHpaIHcPkSRbA/view", _REVERSING),
+    "reversing_stereodepth_kitti": KnownCheckpoint(
+        "stereodepth", {"max_disp": 192},
+        "https://drive.google.com/file/d/1TsHrHFLXK-lDmINdZXOiOM0TCiNEAA4E/view", _REVERSING),
+    "reversing_gwcnet_kitti": KnownCheckpoint(
+        "gwcnet", {"max_disp": 192},
+        "https://drive.google.com/file/d/1E83Cu1eF_tTShbjlG-b8_K3tgasU_tVy/view", _REVERSING),
+}
+
+
+def checkpoint_dir() -> Path:
+    """Where downloaded checkpoints are looked for: ``$REVLIGHT_CHECKPOINTS`` or
+    ``~/.cache/revlight/checkpoints``."""
+    return Path(os.environ.get("REVLIGHT_CHECKPOINTS") or
+                Path.home() / ".cache" / "revlight" / "checkpoints").expanduser()
+
+
+def sha256_of(path: Path) -> str:
+    digest = hashlib.sha256()
+    with path.open("rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def resolve(name: str, known: dict[str, KnownCheckpoint] | None = None
+            ) -> tuple[Path, KnownCheckpoint]:
+    """The verified file of the known checkpoint ``name``, and its entry.
+
+    Raises:
+        DataError: the file has not been downloaded (saying from where and to where), or its
+            sha256 is not the recorded one.
+    """
+    entry = (known or KNOWN)[name]
+    path = checkpoint_dir() / f"{name}{entry.suffix}"
+    if not path.is_file():
+        raise DataError(path, f"the known checkpoint '{name}' ({entry.backbone}) is not "
+                              f"downloaded: get it from {entry.url} and save it as this file "
+                              "(revlight does not download; $REVLIGHT_CHECKPOINTS moves the folder)")
+    digest = sha256_of(path)
+    if entry.sha256 is None:
+        log.warning("%s: no sha256 recorded for '%s' yet; this file's is %s", path, name, digest)
+    elif digest != entry.sha256:
+        raise DataError(path, f"sha256 {digest} is not the recorded {entry.sha256} of '{name}': "
+                              "a different or damaged download; download it again")
+    return path, entry
+
+
+def describe() -> str:
+    """The known checkpoints as a markdown table (name, network, arguments, file, url)."""
+    rows = ["| name | backbone | arguments | saved as | url |", "|:--|:--|:--|:--|:--|"]
+    for name, entry in KNOWN.items():
+        args = ", ".join(f"{k}={v}" for k, v in entry.arguments.items())
+        rows.append(f"| {name} | {entry.backbone} | {args} | {name}{entry.suffix} | {entry.url} |")
+    return "\n".join(rows)
