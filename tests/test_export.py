@@ -64,3 +64,34 @@ def test_export_errors(released, tmp_path):
     with pytest.raises(revlight.data.io.DataError, match="no such checkpoint file"):
         export(tmp_path / "missing.ckpt", tmp_path)
     assert not (tmp_path / "model.pt").exists()
+
+
+@pytest.mark.parametrize("name", ["stereodepth", "psmnet"])
+def test_dynamic_onnx_export_matches_eager_at_any_size(name, tmp_path):
+    pytest.importorskip("onnxscript")
+    onnxruntime = pytest.importorskip("onnxruntime")
+    from revlight.backbones.export import export_onnx
+
+    torch.manual_seed(0)
+    net = revlight.build("backbone", name, max_disp=16).eval()
+    size = net.export_min_size
+    example = (torch.rand(1, 3, size, size), torch.rand(1, 3, size, size))
+    export_onnx(net, tmp_path / "m.onnx", example, dynamic=True)
+    session = onnxruntime.InferenceSession(str(tmp_path / "m.onnx"),
+                                           providers=["CPUExecutionProvider"])
+    m = net.multiple
+    for height, width in ((size, size), (size + m, size + 3 * m)):  # one graph, two sizes
+        left, right = torch.rand(1, 3, height, width), torch.rand(1, 3, height, width)
+        (got,) = session.run(None, {"left": left.numpy(), "right": right.numpy()})
+        with torch.no_grad():
+            eager = net(left, right)[-1]
+        assert got.shape == (1, 1, height, width)
+        assert float((torch.from_numpy(got) - eager).abs().max()) < 1e-3  # px
+
+
+def test_dynamic_onnx_export_task_records_both_sizes(released, tmp_path):
+    pytest.importorskip("onnxscript")
+    pytest.importorskip("onnxruntime")
+    record = export(released, tmp_path, "task.format=onnx", "task.dynamic=true")
+    assert record["dynamic"] and record["max_abs_diff"] < 1e-3
+    assert record["checked_sizes"] == [[64, 128], [96, 192]]

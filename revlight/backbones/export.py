@@ -13,6 +13,7 @@ import os
 import tempfile
 import warnings
 from collections.abc import Iterator, Sequence
+from typing import Any
 from pathlib import Path
 
 import torch
@@ -65,9 +66,22 @@ def export_torchscript(
     return atomic_write_bytes(path, buffer.getvalue())
 
 
+def dynamic_sizes(model: nn.Module, max_size: int = 4096) -> dict[str, dict[int, Any]]:
+    """``torch.export`` dynamic shapes for a backbone's ``left`` and ``right``: H and W any
+    multiple of its ``multiple`` from its ``export_min_size`` (the smallest side its graph
+    holds for, without the small-input branches some networks take) up to ``max_size``."""
+    multiple = int(getattr(model, "multiple", 64))
+    low = -(-int(getattr(model, "export_min_size", multiple)) // multiple)
+    high = max(max_size // multiple, low + 1)
+    blocks_h = torch.export.Dim("height_blocks", min=low, max=high)
+    blocks_w = torch.export.Dim("width_blocks", min=low, max=high)
+    sizes = {2: multiple * blocks_h, 3: multiple * blocks_w}
+    return {"left": sizes, "right": dict(sizes)}
+
+
 def export_onnx(
     model: nn.Module, path: str | os.PathLike, example_inputs: Sequence[Tensor],
-    opset_version: int = 17, dynamo: bool = False,
+    opset_version: int = 17, dynamo: bool = False, dynamic: bool = False,
 ) -> Path:
     """Save ``model`` (in eval mode) as ONNX, inputs ``left``, ``right``, output ``disparity``.
 
@@ -75,9 +89,11 @@ def export_onnx(
         model: a backbone.
         path: the ``.onnx`` file to write.
         example_inputs: ``(left, right)``, each B x 3 x H x W (the exported size).
-        opset_version: the ONNX opset.
+        opset_version: the ONNX opset (18 at least with ``dynamic``).
         dynamo: use PyTorch's dynamo-based exporter (needs ``onnxscript`` too) instead of
             the TorchScript-based one.
+        dynamic: with the dynamo exporter, a graph for any H and W of :func:`dynamic_sizes`
+            instead of the example's alone.
 
     Returns:
         The path written.
@@ -86,6 +102,7 @@ def export_onnx(
         ModuleNotFoundError: ``onnx`` (or, with ``dynamo``, ``onnxscript``) is not installed;
             revlight does not depend on it: ``pip install onnx``.
     """
+    dynamo = dynamo or dynamic
     needed = ["onnx"] + (["onnxscript"] if dynamo else [])
     absent = [name for name in needed if importlib.util.find_spec(name) is None]
     if absent:
@@ -98,7 +115,10 @@ def export_onnx(
     with tempfile.TemporaryDirectory(prefix="revlight-onnx-") as folder:
         tmp = Path(folder) / "model.onnx"
         with _eval_mode(model):
-            kwargs = {"external_data": False} if dynamo else {}
+            kwargs: dict[str, Any] = {"external_data": False} if dynamo else {}
+            if dynamic:
+                kwargs["dynamic_shapes"] = dynamic_sizes(model)
+                opset_version = max(opset_version, 18)
             torch.onnx.export(model, tuple(example_inputs), tmp, input_names=["left", "right"],
                               output_names=["disparity"], opset_version=opset_version,
                               dynamo=dynamo, **kwargs)

@@ -193,6 +193,9 @@ class PSMNet(nn.Module):
 
     #: Input height and width must be multiples of this.
     multiple = MULTIPLE
+    #: Its pyramid pools 64 x 64 at 1/4 size: below 256 px it takes the clamped branch,
+    #: whose window depends on the size; a dynamic export holds for 256 px and more.
+    export_min_size = 256
 
     def __init__(self, max_disp: int = 192, loss_weights: Sequence[float] | None = None) -> None:
         super().__init__()

@@ -197,6 +197,7 @@ class Stereodepth(nn.Module):
     """
 
     multiple = MULTIPLE
+    export_min_size = MINIMUM
 
     def __init__(self, max_disp: int = 192, loss_weights: Sequence[float] | None = None,
                  init_disp: float | None = None) -> None:

@@ -11,7 +11,11 @@ recorded (ONNX is checked with onnxruntime where installed).
 TorchScript exports all four backbones. ONNX (PyTorch's TorchScript-based exporter, opset 17)
 exports Stereodepth and iResNet; PSMNet fails in the exporter (its cost volume's ``unfold``) and
 GwcNet's graph loses its right input, and the check shows iResNet's ONNX output off by up to
-0.7 px from the eager one (its warping): for those three use TorchScript.
+0.7 px from the eager one (its warping): for those three use TorchScript. With
+``task.dynamic=true`` the dynamo exporter (needs ``onnxscript``) writes one graph for any
+height and width (multiples of the network's multiple, from its ``export_min_size``), checked at
+the export size and at a second one: Stereodepth and PSMNet export this way; GwcNet's banded
+correlation (a strided view) and iResNet's size-dependent branches do not export yet.
 """
 
 from __future__ import annotations
@@ -73,7 +77,7 @@ def export(cfg: Any) -> dict[str, Any]:
         export_torchscript(model, path, (left, right), check_trace=False)
     else:
         try:
-            export_onnx(model, path, (left, right))
+            export_onnx(model, path, (left, right), dynamic=bool(cfg.task.get("dynamic", False)))
         except ModuleNotFoundError:
             raise
         except Exception as exc:  # the exporter's own error, whatever its type
@@ -81,18 +85,28 @@ def export(cfg: Any) -> dict[str, Any]:
                 f"ONNX export of {type(model).__name__} failed ({type(exc).__name__}: "
                 f"{str(exc).splitlines()[0][:300]}); task.format=torchscript exports every "
                 f"backbone") from exc
+    dynamic = fmt == "onnx" and bool(cfg.task.get("dynamic", False))
     record: dict[str, Any] = {"file": str(path), "format": fmt, "network": type(model).__name__,
-                              "input": [int(cfg.task.batch), 3, *size], "max_abs_diff": None}
+                              "input": [int(cfg.task.batch), 3, *size], "dynamic": dynamic,
+                              "max_abs_diff": None}
     if cfg.task.check:
-        with torch.no_grad():
-            eager = model(left, right)[-1]
-        exported = _run_exported(path, fmt, left, right)
-        if exported is None:
-            print("check skipped: onnxruntime is not installed (pip install onnxruntime)")
-        else:
-            diff = float((exported.reshape(eager.shape) - eager).abs().max())
-            record["max_abs_diff"] = diff
-            print(f"exported and eager outputs differ by at most {diff:.3g} px")
+        # a dynamic graph is checked at a second size too
+        sizes = [size] + ([(size[0] + multiple, size[1] + 2 * multiple)] if dynamic else [])
+        diffs = []
+        for h, w in sizes:
+            pair = [torch.rand(int(cfg.task.batch), 3, h, w, generator=generator) for _ in "lr"]
+            with torch.no_grad():
+                eager = model(*pair)[-1]
+            exported = _run_exported(path, fmt, *pair)
+            if exported is None:
+                print("check skipped: onnxruntime is not installed (pip install onnxruntime)")
+                break
+            diffs.append(float((exported.reshape(eager.shape) - eager).abs().max()))
+            print(f"{h} x {w}: exported and eager outputs differ by at most {diffs[-1]:.3g} px")
+        if diffs:
+            record["max_abs_diff"] = max(diffs)
+            record["checked_sizes"] = [list(s) for s in sizes[:len(diffs)]]
     atomic_write_text(out / "export.json", json.dumps(record, indent=2) + "\n")
-    print(f"{record['network']} exported as {fmt} for {size[0]} x {size[1]} inputs: {path}")
+    shape = "any H and W (multiples of its multiple)" if dynamic else f"{size[0]} x {size[1]}"
+    print(f"{record['network']} exported as {fmt} for {shape} inputs: {path}")
     return record
