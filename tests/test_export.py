@@ -66,7 +66,7 @@ def test_export_errors(released, tmp_path):
     assert not (tmp_path / "model.pt").exists()
 
 
-@pytest.mark.parametrize("name", ["stereodepth", "psmnet"])
+@pytest.mark.parametrize("name", ["stereodepth", "psmnet", "gwcnet", "iresnet"])
 def test_dynamic_onnx_export_matches_eager_at_any_size(name, tmp_path):
     pytest.importorskip("onnxscript")
     onnxruntime = pytest.importorskip("onnxruntime")
@@ -74,7 +74,7 @@ def test_dynamic_onnx_export_matches_eager_at_any_size(name, tmp_path):
 
     torch.manual_seed(0)
     net = revlight.build("backbone", name, max_disp=16).eval()
-    size = net.export_min_size
+    size = getattr(net, "export_min_size", 2 * net.multiple)
     example = (torch.rand(1, 3, size, size), torch.rand(1, 3, size, size))
     export_onnx(net, tmp_path / "m.onnx", example, dynamic=True)
     session = onnxruntime.InferenceSession(str(tmp_path / "m.onnx"),

@@ -192,6 +192,29 @@ def _block_width(width: int, span: int) -> int:
     return min(divisors, key=lambda b: (abs(b - span), -b))
 
 
+def _exporting() -> bool:
+    """Whether ``torch.export`` (and so the dynamo ONNX exporter) is tracing the network."""
+    check = getattr(torch.compiler, "is_exporting", None)
+    return bool(check()) if check is not None else False
+
+
+def _direct_correlation(
+    left: Tensor, right: Tensor, d_min: int, d_max: int, num_groups: int, ascending: bool,
+    out: Tensor,
+) -> Tensor:
+    """:func:`_banded_correlation`'s result as one product over the K-window view of the right
+    features: no size-dependent blocking, so an exported graph holds for any width (it holds a
+    B x C x H x W x K product at once: the export path only)."""
+    batch, channels, height, width = left.shape
+    windows = _right_windows(right, d_min, d_max)  # B x C x H x W x K, d = d_max .. d_min
+    if ascending:
+        windows = windows.flip(-1)
+    product = (left.unsqueeze(-1) * windows).view(batch, num_groups, channels // num_groups,
+                                                  height, width, -1).mean(2)
+    out.copy_(product.permute(0, 1, 4, 2, 3))
+    return out
+
+
 def _banded_correlation(
     left: Tensor, right: Tensor, d_min: int, d_max: int, num_groups: int, ascending: bool,
     out: Tensor, chunk_elements: int,
@@ -209,6 +232,8 @@ def _banded_correlation(
     a K-fold product tensor: several times faster and lighter, forward and backward. Rows
     are done a chunk at a time so that the products hold about ``chunk_elements``.
     """
+    if _exporting():
+        return _direct_correlation(left, right, d_min, d_max, num_groups, ascending, out)
     batch, channels, height, width = left.shape
     span = d_max - d_min + 1
     per_group = channels // num_groups

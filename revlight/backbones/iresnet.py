@@ -190,6 +190,9 @@ class IResNet(nn.Module):
     """
 
     multiple = MULTIPLE
+    #: At 64 px its 1/64 maps are one pixel, where the graph takes another branch: a dynamic
+    #: export holds from 128 px.
+    export_min_size = 128
 
     def __init__(self, max_disp: int = 192, loss_weights: Sequence[float] | None = None) -> None:
         super().__init__()

@@ -14,8 +14,8 @@ GwcNet's graph loses its right input, and the check shows iResNet's ONNX output 
 0.7 px from the eager one (its warping): for those three use TorchScript. With
 ``task.dynamic=true`` the dynamo exporter (needs ``onnxscript``) writes one graph for any
 height and width (multiples of the network's multiple, from its ``export_min_size``), checked at
-the export size and at a second one: Stereodepth and PSMNet export this way; GwcNet's banded
-correlation (a strided view) and iResNet's size-dependent branches do not export yet.
+the export size and at a second one, for all four backbones (their correlation volumes take a
+blocking-free path while ``torch.export`` traces them, ``revlight.backbones.common``).
 """
 
 from __future__ import annotations
