@@ -262,3 +262,59 @@ def test_ckpt_path_resumes_from_another_runs_checkpoint(root, tmp_path):
     assert steps == [2, 3]  # only the steps after the checkpoint's
     with pytest.raises(DataError, match="missing.ckpt.*no such checkpoint"):
         train(root, tmp_path / "third", "logger=none", f"ckpt_path={tmp_path / 'missing.ckpt'}")
+
+
+# -- checkpoints written atomically, read weights-only ----------------------------------------
+class _Payload:
+    """Unpickling this runs code: it creates the file ``marker``."""
+
+    def __init__(self, marker: Path) -> None:
+        self.marker = marker
+
+    def __reduce__(self):
+        return (Path.touch, (self.marker,))
+
+
+def test_a_crafted_checkpoint_runs_nothing_even_with_weights_only_off(root, tmp_path,
+                                                                     monkeypatch):
+    marker = tmp_path / "pwned"
+    (tmp_path / "run" / "checkpoints").mkdir(parents=True)
+    torch.save({"state_dict": {}, "payload": _Payload(marker)},
+               tmp_path / "run" / "checkpoints" / "last.ckpt")
+    monkeypatch.setenv("TORCH_FORCE_NO_WEIGHTS_ONLY_LOAD", "1")
+    with pytest.raises(DataError, match="last.ckpt: cannot be read as a weights-only checkpoint"):
+        train(root, tmp_path / "run", "logger=none", "trainer.max_steps=2")
+    assert not marker.exists()
+    with pytest.raises(DataError, match="weights-only"):
+        train(root, tmp_path / "other", "logger=none", "trainer.max_steps=1",
+              f"init_ckpt={tmp_path / 'run' / 'checkpoints' / 'last.ckpt'}")
+    assert not marker.exists()
+
+
+def test_a_save_that_fails_keeps_the_previous_checkpoint(root, tmp_path, monkeypatch):
+    import os
+
+    train(root, tmp_path, "logger=none", "trainer.max_steps=2", "task.checkpoint_every=1")
+    last = tmp_path / "checkpoints" / "last.ckpt"
+    before = last.read_bytes()
+
+    def full_disk(fd):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(os, "fsync", full_disk)
+    with pytest.raises(OSError, match="No space left"):
+        train(root, tmp_path, "logger=none", "trainer.max_steps=4", "task.checkpoint_every=1")
+    assert last.read_bytes() == before  # intact, and nothing else left beside it
+    assert sorted(p.name for p in last.parent.iterdir()) == ["last.ckpt"]
+    monkeypatch.undo()
+    assert train(root, tmp_path, "logger=none", "trainer.max_steps=4")["steps"] == 4
+
+
+def test_a_truncated_checkpoint_is_named_with_the_ways_on(root, tmp_path):
+    train(root, tmp_path, "logger=none", "trainer.max_steps=1")
+    last = tmp_path / "checkpoints" / "last.ckpt"
+    last.write_bytes(last.read_bytes()[:1000])
+    with pytest.raises(DataError, match=r"last.ckpt: cannot be read .*task.resume=false.*delete"):
+        train(root, tmp_path, "logger=none", "trainer.max_steps=2")
+    assert train(root, tmp_path, "logger=none", "trainer.max_steps=2",
+                 "task.resume=false")["steps"] == 2

@@ -42,8 +42,11 @@ class DataError(ValueError):
         super().__init__(f"{path}: {problem}")
 
 
-def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
-    """Write ``data`` to ``path`` atomically (temporary file + rename); creates the folder."""
+def atomic_write_bytes(path: str | os.PathLike, data: bytes, fsync: bool = False) -> Path:
+    """Write ``data`` to ``path`` atomically (a temporary file in the same folder, then a
+    rename); creates the folder. A failed write (a full disk, an interrupt) removes the
+    temporary file and leaves an earlier ``path`` as it was. ``fsync`` flushes the data to
+    the disk before the rename (checkpoints), so a crash cannot leave a renamed, empty file."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
@@ -51,6 +54,9 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
         os.chmod(tmp, 0o666 & ~_UMASK)  # mkstemp makes owner-only files; keep the usual mode
         with os.fdopen(fd, "wb") as handle:
             handle.write(data)
+            if fsync:
+                handle.flush()
+                os.fsync(handle.fileno())
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)

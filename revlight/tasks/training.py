@@ -48,6 +48,43 @@ def _stderr_bar() -> Any:
     return StderrProgressBar(refresh_rate=1)
 
 
+def safe_checkpoint_io() -> Any:
+    """Lightning's checkpoint IO for every Trainer revlight builds: checkpoints are written
+    atomically in their own folder (serialised in memory, a temporary file beside the target,
+    fsync, rename: a full disk or a kill leaves the previous checkpoint and no temporary file)
+    and read with ``weights_only=True`` whatever torch's default or
+    ``TORCH_FORCE_NO_WEIGHTS_ONLY_LOAD`` (a checkpoint that would run code is refused); a file
+    that cannot be read is a :class:`~revlight.data.io.DataError` naming it and the ways on."""
+    import io
+
+    import torch
+    from lightning.pytorch.plugins.io import TorchCheckpointIO
+
+    from revlight.data.io import DataError, atomic_write_bytes
+
+    class SafeCheckpointIO(TorchCheckpointIO):
+        def save_checkpoint(self, checkpoint: dict[str, Any], path: Any,
+                            storage_options: Any = None) -> None:
+            buffer = io.BytesIO()
+            torch.save(checkpoint, buffer)
+            atomic_write_bytes(path, buffer.getvalue(), fsync=True)
+
+        def load_checkpoint(self, path: Any, map_location: Any = None,
+                            weights_only: bool | None = None) -> dict[str, Any]:
+            path = Path(path)
+            if not path.is_file():
+                raise DataError(path, "no such checkpoint file")
+            try:
+                return torch.load(path, map_location=map_location or "cpu", weights_only=True)
+            except Exception as exc:  # truncated, not a zip, or a pickle that is not weights
+                first = str(exc).strip().splitlines()[0][:200] if str(exc).strip() else ""
+                raise DataError(path, f"cannot be read as a weights-only checkpoint "
+                                      f"({type(exc).__name__}: {first}); start afresh with "
+                                      "task.resume=false, or delete the file") from exc
+
+    return SafeCheckpointIO()
+
+
 def trainer_arguments(cfg: Any) -> dict[str, Any]:
     """The ``trainer`` config as Trainer keyword arguments."""
     node = cfg.get("trainer") or {}
@@ -92,7 +129,13 @@ def build_trainer(cfg: Any, out: Path, checkpoint_every: int | None = None,
         callbacks.append(instantiate(spec, _convert_="all"))
     params.setdefault("enable_checkpointing", checkpoint_every is not None)
     params.setdefault("enable_model_summary", False)
-    return L.Trainer(default_root_dir=str(out), callbacks=callbacks, logger=built, **params)
+    from lightning.pytorch.plugins.io import CheckpointIO
+
+    plugins = list(params.pop("plugins", None) or [])
+    if not any(isinstance(p, CheckpointIO) for p in plugins):
+        plugins.append(safe_checkpoint_io())
+    return L.Trainer(default_root_dir=str(out), callbacks=callbacks, logger=built,
+                     plugins=plugins, **params)
 
 
 def resume_checkpoint(out: Path, resume: bool = True, ckpt_path: str | None = None) -> str | None:
