@@ -318,3 +318,27 @@ def test_a_truncated_checkpoint_is_named_with_the_ways_on(root, tmp_path):
         train(root, tmp_path, "logger=none", "trainer.max_steps=2")
     assert train(root, tmp_path, "logger=none", "trainer.max_steps=2",
                  "task.resume=false")["steps"] == 2
+
+
+# -- proxies checked before the first step ----------------------------------------------------
+def test_missing_and_empty_proxies_stop_before_the_first_step(root, tmp_path):
+    import shutil
+
+    import numpy as np
+
+    from revlight.data import io
+
+    proxies = tmp_path / "proxies"
+    shutil.copytree(root / "training" / "disp_occ_0", proxies)
+    (proxies / "000001_10.png").unlink()
+    (proxies / "000003_10.png").unlink()
+    with pytest.raises(DataError, match=r"proxies: 2 of 4 frames have no proxy file here: "
+                                        r"000001_10, 000003_10"):
+        run(revlight.compose(["task=train_stereo", *data_overrides(root), *SMALL,
+                              f"proxies={proxies}", "logger=none", f"output_dir={tmp_path / 'a'}"]))
+    assert not (tmp_path / "a" / "checkpoints").exists()  # no step, no checkpoint
+    for i in range(4):
+        io.write_disparity(proxies / f"{i:06d}_10.png", np.zeros((64, 128), np.float32))
+    with pytest.raises(DataError, match="proxies: all 4 proxy files are empty"):
+        run(revlight.compose(["task=train_stereo", *data_overrides(root), *SMALL,
+                              f"proxies={proxies}", "logger=none", f"output_dir={tmp_path / 'b'}"]))

@@ -84,6 +84,7 @@ class StereoDataModule(L.LightningDataModule):
         if stage in (None, "fit") and self.train_set is None:
             labels = {"proxies": self.proxies, "proxies_right": self.proxies_right}
             base = dataset_from_config(self.data_cfg, **{k: v for k, v in labels.items() if v})
+            base.check_proxies()  # before the first step, not when a frame is reached
             self.train_set = Augmented(base, self.augment)
             if self.val_split is not None:
                 self.val_set = dataset_from_config(self.data_cfg, split=self.val_split)

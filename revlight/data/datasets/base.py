@@ -211,6 +211,31 @@ class StereoDataset(Dataset):
         }
         return sample  # type: ignore[return-value]
 
+    def check_proxies(self) -> None:
+        """Before a training starts: every frame has its proxy files, and they are not all
+        empty (an all-zero folder would train a network on nothing at a loss of exactly 0).
+
+        Reads files only until one holds a valid pixel (one file, usually).
+
+        Raises:
+            DataError: naming the folder and the frames without a file, or the folder whose
+                files are all empty.
+        """
+        for folder in (self.proxies, self.proxies_right):
+            if folder is None:
+                continue
+            missing = [f.id for f in self.frames if not (folder / f"{f.id}.png").is_file()]
+            if missing:
+                shown = ", ".join(missing[:5]) + (f" ... and {len(missing) - 5} more"
+                                                  if len(missing) > 5 else "")
+                raise DataError(folder, f"{len(missing)} of {len(self.frames)} frames have no "
+                                        f"proxy file here: {shown} (rerun the task that wrote "
+                                        "it, or limit the frames with data.limit)")
+            if not any((io.read_disparity(folder / f"{f.id}.png") > 0).any() for f in self.frames):
+                raise DataError(folder, f"all {len(self.frames)} proxy files are empty (no valid "
+                                        "pixel): nothing to train on; check the task that wrote "
+                                        "them (its filter may reject everything)")
+
     def project_velodyne(self, frame: Frame, size: tuple[int, int]) -> np.ndarray:
         """Sparse LiDAR disparity from a velodyne scan (KITTI raw overrides this)."""
         raise DataError(frame.velodyne, f"{self.name} cannot project velodyne scans")
