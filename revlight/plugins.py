@@ -130,7 +130,10 @@ def load(eps: Iterable[importlib.metadata.EntryPoint] | None = None) -> list[Plu
                             f"entry point {ep.value!r} is neither a module nor a callable"
                         )
                     obj()
-        except Exception as exc:  # a broken plugin must not break the core
+        except KeyboardInterrupt:  # the user pressed Ctrl-C: stop, as anywhere else
+            raise
+        except BaseException as exc:  # a broken plugin must not break the core, not even
+            # by calling sys.exit() at import (SystemExit), which would end every command
             plugin.error = exc
             # Half a plugin is worse than none: drop what it registered before it failed.
             for kind, reg in REGISTRIES.items():

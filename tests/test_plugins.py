@@ -178,3 +178,30 @@ def test_installed_opencv_plugin_is_found():
     assert entry.module == "revlight_opencv.matchers"
     conf = dict(plugins.conf_dirs())["revlight-opencv"]
     assert (conf / "matcher" / "opencv_sgbm.yaml").is_file()
+
+
+@pytest.mark.parametrize("failure", ["import sys; sys.exit(3)", "raise SystemExit('bye')",
+                                     "raise RecursionError('deep')"])
+def test_a_plugin_that_exits_at_import_warns_and_the_core_goes_on(failure, tmp_path, monkeypatch,
+                                                                  isolated_registries):
+    fake_distribution(tmp_path, "fakeplug-exit", "exit = fakeplug_exit",
+                      {"fakeplug_exit/__init__.py": failure + "\n"})
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.delenv(plugins.ENV_DISABLE, raising=False)
+    plugins.reset()
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        assert "list" in revlight.available("task")  # the core is there
+    messages = [str(w.message) for w in caught if issubclass(w.category, RuntimeWarning)]
+    assert len(messages) == 1 and "revlight plugin package 'fakeplug-exit'" in messages[0]
+
+
+def test_ctrl_c_while_a_plugin_loads_stops(tmp_path, monkeypatch, isolated_registries):
+    fake_distribution(tmp_path, "fakeplug-ctrlc", "ctrlc = fakeplug_ctrlc",
+                      {"fakeplug_ctrlc/__init__.py": "raise KeyboardInterrupt\n"})
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.delenv(plugins.ENV_DISABLE, raising=False)
+    plugins.reset()
+    with pytest.raises(KeyboardInterrupt):
+        revlight.available("task")
+    plugins.reset()
