@@ -7,6 +7,7 @@ plugin ``conf/`` folders join the search path. ``task.name`` picks the registere
 from __future__ import annotations
 
 import logging
+import os
 import sys
 from collections.abc import Sequence
 from typing import Any
@@ -43,17 +44,23 @@ def run(cfg: DictConfig) -> Any:
 
 
 def _run_cli(cfg: DictConfig) -> Any:
-    """:func:`run`, with the user's mistakes (bad data, unknown names, bad arguments) told
-    in one line that names the file or the name, instead of a traceback."""
+    """:func:`run`, with the user's mistakes (bad data, unknown names, bad arguments or
+    values, a full disk) told in one line that names the file, the key or the name, instead of
+    a traceback; ``REVLIGHT_TRACEBACK=1`` shows the traceback instead."""
     from revlight.data.io import DataError
     from revlight.loggers import MissingPackageError
     from revlight.registry import ArgumentError, ContractError, RegistryError
 
     try:
         return run(cfg)
-    except (DataError, RegistryError, ContractError, ArgumentError, MissingPackageError) as exc:
+    except (DataError, RegistryError, ContractError, ArgumentError, MissingPackageError,
+            ValueError, OSError) as exc:
+        if os.environ.get("REVLIGHT_TRACEBACK", "0").lower() in ("1", "true", "yes"):
+            raise
         log.debug("failed", exc_info=True)
-        print(f"error: {exc}", file=sys.stderr)
+        print(f"error: {exc} (REVLIGHT_TRACEBACK=1 shows where)"
+              if not isinstance(exc, (DataError, RegistryError)) else f"error: {exc}",
+              file=sys.stderr)
         sys.exit(1)
 
 

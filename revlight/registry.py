@@ -310,12 +310,19 @@ class Registry:
             RegistryError: ``name`` is not registered (lists names, close matches, providers).
             ArgumentError: an argument is unknown or a required one is missing (names them).
             ContractError: the result does not honour the kind's contract.
+            ValueError: the component refused a value, prefixed with ``kind=name``.
         """
         entry = self.describe(name)
         factory = entry.load()
         check_arguments(factory, kwargs, f"{self.kind} '{name}' ({entry.provider})")
         log.info("building %s", entry)
-        obj = factory(**kwargs)
+        try:
+            obj = factory(**kwargs)
+        except ValueError as exc:
+            if type(exc) is not ValueError:  # the component's own kind of error, as it is
+                raise
+            # a bad setting: name the component it was given to (matcher=bm: max_disp ...)
+            raise ValueError(f"{self.kind}={name}: {exc}") from exc
         check = self.contract.check
         if check is not None and not check(obj):
             raise ContractError(

@@ -77,3 +77,46 @@ def test_a_task_runs_with_denormals_flushed(capsys):
     run(revlight.compose(["task=list"]))  # in this process
     capsys.readouterr()
     assert (torch.tensor([1e-30]) * 1e-10).item() == 0.0
+
+
+TINY = ["data.n_train=2", "data.n_test=1", "data.height=32", "data.width=64", "data.limit=1"]
+
+
+@pytest.mark.parametrize(("value", "shown"), [("0", "got 0"), ("-4", "got -4"),
+                                              ("abc", "got 'abc'")])
+def test_a_bad_max_disp_is_one_line_naming_the_component(value, shown, tmp_path):
+    result = revlight_cli("task=proxies", f"data.root={tmp_path / 'synth'}", *TINY,
+                          f"matcher.max_disp={value}", f"output_dir={tmp_path / 'o'}",
+                          tmp_path=tmp_path)
+    assert result.returncode == 1
+    (line,) = [l for l in result.stderr.splitlines() if l.startswith("error:")]
+    assert "matcher=bm: max_disp must be a positive integer" in line and shown in line
+    assert "Traceback" not in result.stderr
+
+
+def test_output_dir_that_is_a_file_is_one_line(tmp_path):
+    (tmp_path / "taken").write_text("")
+    result = revlight_cli("task=proxies", f"data.root={tmp_path / 'synth'}", *TINY,
+                          f"output_dir={tmp_path / 'taken' / 'out'}", tmp_path=tmp_path)
+    assert result.returncode == 1 and "Traceback" not in result.stderr
+    assert f"error: {tmp_path / 'taken'}: is a file, so output_dir=" in result.stderr
+
+
+def test_a_full_disk_is_one_line_and_leaves_no_temporary_file(tmp_path):
+    code = (
+        "import errno, os, sys\n"
+        "real = os.replace\n"
+        "def full(src, dst):\n"
+        "    if str(dst).endswith('.png') and 'proxies' in str(dst):\n"
+        "        raise OSError(errno.ENOSPC, 'No space left on device', str(dst))\n"
+        "    return real(src, dst)\n"
+        "os.replace = full\n"
+        f"sys.argv = ['revlight', 'hydra.run.dir={tmp_path / 'run'}', 'task=proxies', "
+        f"'data.root={tmp_path / 'synth'}', {', '.join(repr(t) for t in TINY)}, "
+        f"'output_dir={tmp_path / 'o'}']\n"
+        "from revlight.app import main\nmain()\n")
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                            cwd=tmp_path, timeout=120)
+    assert result.returncode == 1 and "Traceback" not in result.stderr, result.stderr
+    assert "error: [Errno 28] No space left on device" in result.stderr
+    assert not list((tmp_path / "o").rglob("*.tmp"))

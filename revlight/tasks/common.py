@@ -21,8 +21,18 @@ def container(node: Any) -> Any:
 
 
 def output_dir(cfg: Any) -> Path:
-    """The task's output folder (``output_dir``), created."""
+    """The task's output folder (``output_dir``), created.
+
+    Raises:
+        DataError: ``output_dir`` (or a folder above it) is a file.
+    """
+    from revlight.data.io import DataError
+
     path = Path(cfg.output_dir)
+    blocking = next((p for p in (path, *path.parents) if p.exists() and not p.is_dir()), None)
+    if blocking is not None:
+        raise DataError(blocking, f"is a file, so output_dir={path} cannot be a folder: choose "
+                                  "another output_dir")
     path.mkdir(parents=True, exist_ok=True)
     return path
 
