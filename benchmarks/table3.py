@@ -107,6 +107,10 @@ def main() -> None:
         density = f"{proxy['noc']['density']:.2f}" if proxy else "-"
         d1 = f"{proxy['noc']['d1']:.2f}" if proxy else "-"
         test = row["test"]
+        if test["noc"]["density"] < 1.0:  # the network outputs 0 (under 1/256 px) nearly everywhere
+            print(f"| {name} | {density} | {d1} | collapsed (test density "
+                  f"{test['noc']['density']:.2f}%) | - | - | {row['seconds']:.0f} |")
+            continue
         print(f"| {name} | {density} | {d1} | {test['noc']['d1']:.2f} | {test['noc']['epe']:.2f} | "
               f"{test['all']['d1']:.2f} | {row['seconds']:.0f} |")
     out.mkdir(parents=True, exist_ok=True)
