@@ -342,3 +342,25 @@ def test_missing_and_empty_proxies_stop_before_the_first_step(root, tmp_path):
     with pytest.raises(DataError, match="proxies: all 4 proxy files are empty"):
         run(revlight.compose(["task=train_stereo", *data_overrides(root), *SMALL,
                               f"proxies={proxies}", "logger=none", f"output_dir={tmp_path / 'b'}"]))
+
+
+# -- disparity scale checked where it is read --------------------------------------------------
+@pytest.mark.parametrize("scale", [1, 65536])
+def test_ground_truth_of_the_wrong_scale_stops_with_the_file_named(root, tmp_path, scale):
+    import shutil
+
+    import cv2
+    import numpy as np
+
+    from revlight.data import io
+
+    copy = tmp_path / "data"
+    shutil.copytree(root, copy)
+    gt = copy / "testing" / "disp_occ_0" / "000001_10.png"
+    values = io.read_disparity(gt)
+    cv2.imwrite(str(gt), np.clip(np.round(values * scale), 0, 65535).astype(np.uint16))
+    with pytest.raises(DataError, match=r"000001_10.png: .*expected round\(disparity \* 256\); "
+                                        r"task=check_data"):
+        run(revlight.compose(["task=evaluate", *data_overrides(copy)[:-1], "data.split=testing",
+                              "data.max_disp=48", f"predictions={copy / 'testing' / 'disp_noc_0'}",
+                              f"output_dir={tmp_path / 'e'}"]))

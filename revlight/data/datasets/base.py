@@ -70,6 +70,26 @@ def pair_size_error(frame: Frame, left: tuple[int, ...], right: tuple[int, ...])
     return size_error(frame.right, right, f"the left image {frame.left} ({left[1]}x{left[0]})")
 
 
+def scale_problem(disparity: np.ndarray, path: Path) -> str | None:
+    """What a disparity map's values say against the KITTI x256 encoding, where it is sure:
+    every valid value under 1 px (the map was stored unscaled), or more than 1% of them
+    saturated at 65535 (stored with a larger scale); None otherwise. PFM maps are in pixels
+    and not checked. ``task=check_data`` applies the fuller test."""
+    if path.suffix.lower() != ".png":
+        return None
+    valid = disparity[disparity > 0]
+    if valid.size == 0:
+        return None
+    if float(valid.max()) < 1.0:
+        return (f"every value is under 1 px once divided by 256 (largest {float(valid.max()):.4f}):"
+                " stored unscaled? expected round(disparity * 256)")
+    saturated = float((valid >= 65535 / io.PNG16_SCALE - 1e-6).mean())
+    if saturated > 0.01:
+        return (f"{100 * saturated:.1f}% of the values are saturated at 65535: stored with a "
+                "scale above 256? expected round(disparity * 256)")
+    return None
+
+
 def map_size_error(path: Path, shape: tuple[int, ...], size: tuple[int, int]) -> DataError | None:
     """The error of a map (ground truth, mask, proxy) not of its image's size, or None."""
     if tuple(shape[:2]) == tuple(size):
@@ -169,6 +189,11 @@ class StereoDataset(Dataset):
         error = map_size_error(path, values.shape, size)
         if error is not None:
             raise error
+        if reader is io.read_disparity:
+            problem = scale_problem(values, path)
+            if problem is not None:
+                raise DataError(path, f"{problem}; task=check_data data={self.name} lists every "
+                                      "such file")
         return values
 
     def __getitem__(self, index: int) -> Sample:
