@@ -92,8 +92,11 @@ def build_callbacks(cfg: Any, out: Path, checkpoint_every: int | None, validates
     mode = cfg.get("mode", "min")
     callbacks: list[Any] = [_stderr_bar()] if cfg.get("progress_bar", True) else []
     if checkpoint_every is not None:
+        # No version counter: a run resumed from a periodic save (whose callback state does
+        # not know the file yet) must overwrite last.ckpt, not start a last-v1.ckpt beside it.
         callbacks.append(ModelCheckpoint(dirpath=out / CHECKPOINTS, save_last=True, save_top_k=0,
-                                         every_n_train_steps=int(checkpoint_every)))
+                                         every_n_train_steps=int(checkpoint_every),
+                                         enable_version_counter=False))
         if cfg.get("best") and validates:
             callbacks.append(BestCheckpoint(dirpath=out / CHECKPOINTS, filename="best",
                                               monitor=monitor, mode=mode, save_top_k=1,

@@ -364,3 +364,51 @@ def test_ground_truth_of_the_wrong_scale_stops_with_the_file_named(root, tmp_pat
         run(revlight.compose(["task=evaluate", *data_overrides(copy)[:-1], "data.split=testing",
                               "data.max_disp=48", f"predictions={copy / 'testing' / 'disp_noc_0'}",
                               f"output_dir={tmp_path / 'e'}"]))
+
+
+def test_a_training_killed_while_saving_leaves_the_previous_checkpoint(root, tmp_path):
+    """A real SIGKILL of a training process between a checkpoint's write and its rename."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import tempfile
+    import time
+
+    out = tmp_path / "run"
+    overrides = ["task=train_stereo", *data_overrides(root), *SMALL, "trainer.accelerator=cpu",
+                 f"proxies={root / 'training' / 'disp_occ_0'}", "logger=none",
+                 "task.checkpoint_every=1", "trainer.max_steps=3", f"output_dir={out}"]
+    # the second save pauses after writing its data, before the rename: killed there
+    code = ("import os, time\n"
+            "calls = []\n"
+            "real = os.fsync\n"
+            "def slow(fd):\n"
+            "    calls.append(fd)\n"
+            "    if len(calls) == 2:\n"
+            "        print('saving', flush=True); time.sleep(120)\n"
+            "    real(fd)\n"
+            "os.fsync = slow\n"
+            "import revlight\nfrom revlight.app import run\n"
+            f"run(revlight.compose({overrides!r}))\n")
+    system_tmp = set(os.listdir(tempfile.gettempdir()))
+    child = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE,
+                             stderr=subprocess.DEVNULL, text=True, cwd=tmp_path)
+    try:
+        assert child.stdout.readline().strip() == "saving"
+        time.sleep(0.5)
+    finally:
+        child.send_signal(signal.SIGKILL)
+        child.wait(timeout=60)
+    folder = out / "checkpoints"
+    left = sorted(p.name for p in folder.iterdir())
+    assert "last.ckpt" in left and any(n.endswith(".tmp") for n in left)  # killed mid-save
+    state = torch.load(folder / "last.ckpt", weights_only=True)
+    assert state["global_step"] == 1  # the previous checkpoint, whole
+    new = [Path(tempfile.gettempdir()) / n for n in
+           set(os.listdir(tempfile.gettempdir())) - system_tmp]
+    # no checkpoint-sized file in the system temp folder (a Stereodepth checkpoint is 100+ MB)
+    assert not [p for p in new if p.is_file() and p.stat().st_size > 10_000_000]
+    # the rerun resumes from it and clears what the kill left
+    assert train(root, out, "logger=none", "trainer.max_steps=3")["steps"] == 3
+    assert sorted(p.name for p in folder.iterdir()) == ["last.ckpt"]

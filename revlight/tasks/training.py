@@ -138,6 +138,14 @@ def build_trainer(cfg: Any, out: Path, checkpoint_every: int | None = None,
                      plugins=plugins, **params)
 
 
+def remove_stale_temporaries(out: Path) -> None:
+    """Remove the temporary files a killed checkpoint save left in ``out/checkpoints``
+    (``.<name>.<random>.tmp``; a kill between write and rename cannot clean them up itself)."""
+    for stale in (out / CHECKPOINTS).glob(".*.tmp"):
+        log.info("removing %s, left by an interrupted checkpoint save", stale)
+        stale.unlink(missing_ok=True)
+
+
 def resume_checkpoint(out: Path, resume: bool = True, ckpt_path: str | None = None) -> str | None:
     """The checkpoint a training resumes from, or None for a fresh start.
 
@@ -148,6 +156,7 @@ def resume_checkpoint(out: Path, resume: bool = True, ckpt_path: str | None = No
     Raises:
         DataError: ``ckpt_path`` is given but is not a file.
     """
+    remove_stale_temporaries(out)
     last = out / CHECKPOINTS / "last.ckpt"
     if resume and last.is_file():
         log.info("resuming from %s", last)
