@@ -342,6 +342,16 @@ def test_missing_and_empty_proxies_stop_before_the_first_step(root, tmp_path):
     with pytest.raises(DataError, match="proxies: all 4 proxy files are empty"):
         run(revlight.compose(["task=train_stereo", *data_overrides(root), *SMALL,
                               f"proxies={proxies}", "logger=none", f"output_dir={tmp_path / 'b'}"]))
+    # proxies stored unscaled (x1): found on the first file, before any step
+    import cv2
+
+    for i in range(4):
+        gt = io.read_disparity(root / "training" / "disp_occ_0" / f"{i:06d}_10.png")
+        cv2.imwrite(str(proxies / f"{i:06d}_10.png"), np.round(gt).astype(np.uint16))
+    with pytest.raises(DataError, match=r"000000_10.png: every value is under 1 px"):
+        run(revlight.compose(["task=train_stereo", *data_overrides(root), *SMALL,
+                              f"proxies={proxies}", "logger=none", f"output_dir={tmp_path / 'c'}"]))
+    assert not (tmp_path / "c" / "checkpoints").exists()
 
 
 # -- disparity scale checked where it is read --------------------------------------------------

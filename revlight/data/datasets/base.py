@@ -240,7 +240,8 @@ class StereoDataset(Dataset):
         """Before a training starts: every frame has its proxy files, and they are not all
         empty (an all-zero folder would train a network on nothing at a loss of exactly 0).
 
-        Reads files only until one holds a valid pixel (one file, usually).
+        Reads files only until one holds a valid pixel (one file, usually), and checks that
+        one's scale (:func:`scale_problem`).
 
         Raises:
             DataError: naming the folder and the frames without a file, or the folder whose
@@ -256,7 +257,16 @@ class StereoDataset(Dataset):
                 raise DataError(folder, f"{len(missing)} of {len(self.frames)} frames have no "
                                         f"proxy file here: {shown} (rerun the task that wrote "
                                         "it, or limit the frames with data.limit)")
-            if not any((io.read_disparity(folder / f"{f.id}.png") > 0).any() for f in self.frames):
+            for frame in self.frames:  # up to the first file with a value: its scale too
+                path = folder / f"{frame.id}.png"
+                values = io.read_disparity(path)
+                if (values > 0).any():
+                    problem = scale_problem(values, path)
+                    if problem is not None:
+                        raise DataError(path, f"{problem}; task=check_data data={self.name} "
+                                              "lists every such file")
+                    break
+            else:
                 raise DataError(folder, f"all {len(self.frames)} proxy files are empty (no valid "
                                         "pixel): nothing to train on; check the task that wrote "
                                         "them (its filter may reject everything)")
