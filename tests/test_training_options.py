@@ -321,7 +321,7 @@ def test_a_truncated_checkpoint_is_named_with_the_ways_on(root, tmp_path):
 
 
 # -- proxies checked before the first step ----------------------------------------------------
-def test_missing_and_empty_proxies_stop_before_the_first_step(root, tmp_path):
+def test_missing_and_empty_proxies_stop_before_the_first_step(root, tmp_path, caplog):
     import shutil
 
     import numpy as np
@@ -342,13 +342,14 @@ def test_missing_and_empty_proxies_stop_before_the_first_step(root, tmp_path):
     with pytest.raises(DataError, match="proxies: all 4 proxy files are empty"):
         run(revlight.compose(["task=train_stereo", *data_overrides(root), *SMALL,
                               f"proxies={proxies}", "logger=none", f"output_dir={tmp_path / 'b'}"]))
-    # proxies stored unscaled (x1): found on the first file, before any step
+    # proxies stored x65536 (saturated): found on the first file, before any step
     import cv2
 
     for i in range(4):
         gt = io.read_disparity(root / "training" / "disp_occ_0" / f"{i:06d}_10.png")
-        cv2.imwrite(str(proxies / f"{i:06d}_10.png"), np.round(gt).astype(np.uint16))
-    with pytest.raises(DataError, match=r"000000_10.png: every value is under 1 px"):
+        cv2.imwrite(str(proxies / f"{i:06d}_10.png"),
+                    np.clip(np.round(gt * 65536), 0, 65535).astype(np.uint16))
+    with pytest.raises(DataError, match=r"000000_10.png: .* saturated at 65535"):
         run(revlight.compose(["task=train_stereo", *data_overrides(root), *SMALL,
                               f"proxies={proxies}", "logger=none", f"output_dir={tmp_path / 'c'}"]))
     assert not (tmp_path / "c" / "checkpoints").exists()
@@ -422,3 +423,23 @@ def test_a_training_killed_while_saving_leaves_the_previous_checkpoint(root, tmp
     # the rerun resumes from it and clears what the kill left
     assert train(root, out, "logger=none", "trainer.max_steps=3")["steps"] == 3
     assert sorted(p.name for p in folder.iterdir()) == ["last.ckpt"]
+
+
+def test_proxies_all_under_a_pixel_are_a_warning_not_an_error(root, tmp_path, caplog):
+    """A network that has not learnt yet writes proxies that small: training goes on."""
+    import cv2
+    import numpy as np
+
+    from revlight.data import io
+
+    proxies = tmp_path / "proxies"
+    proxies.mkdir()
+    for i in range(4):
+        gt = io.read_disparity(root / "training" / "disp_occ_0" / f"{i:06d}_10.png")
+        cv2.imwrite(str(proxies / f"{i:06d}_10.png"), np.round(gt).astype(np.uint16))  # x1
+    with caplog.at_level("WARNING", logger="revlight"):
+        result = run(revlight.compose(["task=train_stereo", *data_overrides(root), *SMALL,
+                                       f"proxies={proxies}", "logger=none",
+                                       "trainer.max_steps=1", f"output_dir={tmp_path / 'o'}"]))
+    assert result["steps"] == 1
+    assert any("every value is under 1 px" in r.getMessage() for r in caplog.records)

@@ -70,17 +70,19 @@ def pair_size_error(frame: Frame, left: tuple[int, ...], right: tuple[int, ...])
     return size_error(frame.right, right, f"the left image {frame.left} ({left[1]}x{left[0]})")
 
 
-def scale_problem(disparity: np.ndarray, path: Path) -> str | None:
+def scale_problem(disparity: np.ndarray, path: Path, tiny: bool = True) -> str | None:
     """What a disparity map's values say against the KITTI x256 encoding, where it is sure:
-    every valid value under 1 px (the map was stored unscaled), or more than 1% of them
-    saturated at 65535 (stored with a larger scale); None otherwise. PFM maps are in pixels
-    and not checked. ``task=check_data`` applies the fuller test."""
+    more than 1% of them saturated at 65535 (stored with a larger scale), or, with ``tiny``,
+    every valid value under 1 px (stored unscaled: ground truth and LiDAR; a network's
+    proxies may legitimately be that small, from a network that has not learnt); None
+    otherwise. PFM maps are in pixels and not checked. ``task=check_data`` applies the fuller
+    test."""
     if path.suffix.lower() != ".png":
         return None
     valid = disparity[disparity > 0]
     if valid.size == 0:
         return None
-    if float(valid.max()) < 1.0:
+    if tiny and float(valid.max()) < 1.0:
         return (f"every value is under 1 px once divided by 256 (largest {float(valid.max()):.4f}):"
                 " stored unscaled? expected round(disparity * 256)")
     saturated = float((valid >= 65535 / io.PNG16_SCALE - 1e-6).mean())
@@ -184,13 +186,14 @@ class StereoDataset(Dataset):
             raise error
         return left, right
 
-    def _map(self, path: Path, size: tuple[int, int], reader: Any = io.read_disparity) -> np.ndarray:
+    def _map(self, path: Path, size: tuple[int, int], reader: Any = io.read_disparity,
+             proxy: bool = False) -> np.ndarray:
         values = reader(path)
         error = map_size_error(path, values.shape, size)
         if error is not None:
             raise error
         if reader is io.read_disparity:
-            problem = scale_problem(values, path)
+            problem = scale_problem(values, path, tiny=not proxy)
             if problem is not None:
                 raise DataError(path, f"{problem}; task=check_data data={self.name} lists every "
                                       "such file")
@@ -228,7 +231,7 @@ class StereoDataset(Dataset):
                 path = folder / f"{frame.id}.png"
                 if not path.is_file():
                     raise DataError(path, f"no proxy for frame '{frame.id}' in {folder}")
-                sample[key] = _tensor(self._map(path, size))
+                sample[key] = _tensor(self._map(path, size, proxy=True))
         sample["meta"] = {
             "id": frame.id, "dataset": self.name, "split": self.split,
             "focal": float(focal), "baseline": float(baseline),
@@ -241,7 +244,8 @@ class StereoDataset(Dataset):
         empty (an all-zero folder would train a network on nothing at a loss of exactly 0).
 
         Reads files only until one holds a valid pixel (one file, usually), and checks that
-        one's scale (:func:`scale_problem`).
+        one's scale (:func:`scale_problem`: saturation is an error; all values under 1 px a
+        warning, since a network's output may be that small).
 
         Raises:
             DataError: naming the folder and the frames without a file, or the folder whose
@@ -261,10 +265,14 @@ class StereoDataset(Dataset):
                 path = folder / f"{frame.id}.png"
                 values = io.read_disparity(path)
                 if (values > 0).any():
-                    problem = scale_problem(values, path)
+                    problem = scale_problem(values, path, tiny=False)
                     if problem is not None:
                         raise DataError(path, f"{problem}; task=check_data data={self.name} "
                                               "lists every such file")
+                    if float(values.max()) < 1.0:
+                        log.warning("%s: every value is under 1 px once divided by 256 (largest "
+                                    "%.4f): proxies stored unscaled, or from a network that has "
+                                    "not learnt", path, float(values.max()))
                     break
             else:
                 raise DataError(folder, f"all {len(self.frames)} proxy files are empty (no valid "
