@@ -71,16 +71,15 @@ def safe_checkpoint_io() -> Any:
 
         def load_checkpoint(self, path: Any, map_location: Any = None,
                             weights_only: bool | None = None) -> dict[str, Any]:
-            path = Path(path)
-            if not path.is_file():
-                raise DataError(path, "no such checkpoint file")
-            try:
-                return torch.load(path, map_location=map_location or "cpu", weights_only=True)
-            except Exception as exc:  # truncated, not a zip, or a pickle that is not weights
-                first = str(exc).strip().splitlines()[0][:200] if str(exc).strip() else ""
-                raise DataError(path, f"cannot be read as a weights-only checkpoint "
-                                      f"({type(exc).__name__}: {first}); start afresh with "
-                                      "task.resume=false, or delete the file") from exc
+            from revlight.backbones.loading import read_checkpoint
+
+            try:  # the project's one weights-only reader, whatever torch's default
+                return read_checkpoint(path)
+            except DataError as exc:
+                if not Path(path).is_file():
+                    raise
+                raise DataError(exc.path, f"{exc.problem}; start afresh "
+                                            "with task.resume=false, or delete the file") from exc
 
     return SafeCheckpointIO()
 
