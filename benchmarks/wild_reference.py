@@ -1,6 +1,6 @@
 """BM/W against the BMVC 2017 program's own outputs, frame by frame and option by option.
 
-``tests/data/wild/<frame>/`` holds four synthetic frames with what the authors' program
+``tests/fixtures/wild/<frame>/`` holds four synthetic frames with what the authors' program
 (fabiotosi92/Unsupervised-Confidence-Measures, ``-p da ds lrc apkr dsm uc med -n da ds lrc
 apkr uc -t 0.4 -b 1 -d 64``) wrote for them: its integer winner-take-all disparity and its
 WILD positives. For each frame this prints the share of pixels where ``matcher=bm``'s

@@ -5,7 +5,7 @@ views' winner-take-all, the second local minimum, APKR's window sums and the DSM
 self-matching) read and write the volume once each in C, where the torch code beside them
 (:mod:`revlight.matching.census`, :mod:`revlight.filters.confidence`) needs many passes of
 small tensor operations. Both compute the same numbers: integers and winners bit for bit,
-APKR's float sums up to the order of their additions (tested in ``tests/test_native.py``).
+APKR's float sums up to the order of their additions (tested in ``tests/native/test_native.py``).
 
 The source is compiled once per machine with the C compiler found as ``$CC``, ``cc``, ``gcc``
 or ``clang`` (the one torch.compile needs too), ``-O3 -march=native`` without fast-math, into

@@ -14,7 +14,7 @@ from revlight import plugins
 from revlight.loggers import build_logger
 from revlight.registry import KINDS, check_arguments, registry
 
-CONF = Path(__file__).resolve().parents[1] / "conf"
+CONF = Path(__file__).resolve().parents[2] / "conf"
 NOT_KINDS = {"trainer", "logger", "experiment", "data", "callbacks", "optimizer", "scheduler"}
 
 

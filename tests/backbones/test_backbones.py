@@ -1,7 +1,7 @@
 """Deep stereo backbones (revlight/backbones/): outputs, sizes, the authors' parameter names
 and checkpoints, the shared cost volumes, soft-argmin and warping, and TorchScript export.
 
-``tests/data/upstream_keys/<name>.tsv`` lists the state_dict of the authors' networks
+``tests/fixtures/upstream_keys/<name>.tsv`` lists the state_dict of the authors' networks
 (FilippoAleotti/Reversing, names without DataParallel's ``module.``), one ``name<TAB>shape``
 a line. ``REFERENCE`` holds outputs of the authors' own code, run on the CPU with weights and
 images given by the formulas of :func:`formula_state` and :func:`formula_pair`.
@@ -24,7 +24,7 @@ from revlight.backbones.loading import load_backbone
 from revlight.backbones.psmnet import ClampedAvgPool
 from revlight.data.io import DataError
 
-KEYS = Path(__file__).parent / "data" / "upstream_keys"
+KEYS = Path(__file__).resolve().parents[1] / "fixtures" / "upstream_keys"
 NAMES = ["stereodepth", "psmnet", "gwcnet", "iresnet"]
 #: Parameters of the original networks (millions) and the outputs they return in training.
 PARAMETERS = {"stereodepth": 14.85, "psmnet": 5.22, "gwcnet": 6.91, "iresnet": 42.76}

@@ -1,6 +1,6 @@
 """BM/W against the BMVC 2017 program's own outputs on four synthetic frames.
 
-``tests/data/wild/<frame>/`` holds the stereo pair, its ``max_disp.txt``, and what the
+``tests/fixtures/wild/<frame>/`` holds the stereo pair, its ``max_disp.txt``, and what the
 authors' program (fabiotosi92/Unsupervised-Confidence-Measures, run as ``-p da ds lrc apkr
 dsm uc med -n da ds lrc apkr uc -t 0.4 -b 1 -d 64``) wrote for it: its winner-take-all
 ``disparity.png`` (8-bit) and its WILD ``positive_samples.png`` (255 = kept).
@@ -17,7 +17,7 @@ import torch
 import revlight
 from revlight.data.io import read_image
 
-DATA = Path(__file__).parent / "data" / "wild"
+DATA = Path(__file__).resolve().parents[1] / "fixtures" / "wild"
 FRAMES = sorted(p.name for p in DATA.iterdir() if p.is_dir())
 OPTIONS = {  # each of WILD's own variants, and the one measure it may change
     "apkr_mode": ("own", "apkr"),
