@@ -15,7 +15,7 @@ import torch.nn.functional as F
 from torch import Tensor
 
 __all__ = ["PhotoLoss", "ProxyLoss", "berhu", "edge_aware_smoothness", "edge_aware_smoothness_raw",
-           "photometric", "reconstruction_error", "ssim", "warp_horizontal", "weighted_smooth_l1"]
+           "photometric", "reconstruction_error", "ssim", "sample_along_rows", "weighted_smooth_l1"]
 
 
 def _valid(target: Tensor) -> Tensor:
@@ -86,7 +86,7 @@ def weighted_smooth_l1(outputs: Sequence[Tensor], target: Tensor, weights: Seque
     return sum(terms) / len(terms)
 
 
-def warp_horizontal(source: Tensor, disparity: Tensor, sign: float = -1.0,
+def sample_along_rows(source: Tensor, disparity: Tensor, sign: float = -1.0,
                     align_corners: bool = True) -> Tensor:
     """Sample ``source`` at ``x + sign * disparity`` along each row (bilinear, zeros outside).
 
@@ -157,7 +157,7 @@ def photometric(target: Tensor, source: Tensor, disparity: Tensor, sign: Tensor 
         shift = sign.to(disparity).view(-1, 1, 1, 1) * disparity
     else:
         shift = float(sign) * disparity
-    reconstructed = warp_horizontal(source, shift, sign=1.0)
+    reconstructed = sample_along_rows(source, shift, sign=1.0)
     return reconstruction_error(target, reconstructed, alpha).mean()
 
 

@@ -24,13 +24,13 @@ import torch
 from torch import Tensor, nn
 from torchmetrics import Metric
 
-__all__ = ["DepthMetrics", "DisparityMetrics", "RegionMetrics", "format_table"]
+__all__ = ["DepthMetrics", "DisparityMetrics", "RegionMetrics", "metrics_table"]
 
 #: Keys returned by :meth:`DisparityMetrics.compute`, in this order.
-DISPARITY_KEYS = ("epe", "d1", "bad1", "bad2", "bad3", "density", "overlap", "valid", "correct",
+DISPARITY_METRICS = ("epe", "d1", "bad1", "bad2", "bad3", "density", "overlap", "valid", "correct",
                   "accuracy")
 #: Keys returned by :meth:`DepthMetrics.compute`, in this order.
-DEPTH_KEYS = ("abs_rel", "sq_rel", "rmse", "rmse_log", "a1", "a2", "a3")
+DEPTH_METRICS = ("abs_rel", "sq_rel", "rmse", "rmse_log", "a1", "a2", "a3")
 #: BADk thresholds (px).
 BAD_THRESHOLDS = (1, 2, 3)
 #: KITTI D1: an error counts when it exceeds both of these (strict ``>``, as in the devkit).
@@ -54,7 +54,7 @@ _DISP_IMAGE_SUMS = ("img_epe", "img_d1", *(f"img_bad{k}" for k in BAD_THRESHOLDS
 
 _DEPTH_SUMS = ("abs_rel", "sq_rel", "sq", "sq_log")
 _DEPTH_DELTAS = ("a1", "a2", "a3")
-_DEPTH_IMAGE_SUMS = tuple(f"img_{k}" for k in DEPTH_KEYS)
+_DEPTH_IMAGE_SUMS = tuple(f"img_{k}" for k in DEPTH_METRICS)
 
 
 def _valid(disp: Tensor) -> Tensor:
@@ -228,7 +228,7 @@ class DisparityMetrics(_SumStateMetric):
         out["correct"] = f("pix_eval") - f("pix_d1")
         out["accuracy"] = 100 - out["d1"]
         # 0 / 0 gives NaN, which is what an empty mean reports.
-        return {key: float(out[key]) for key in DISPARITY_KEYS}
+        return {key: float(out[key]) for key in DISPARITY_METRICS}
 
 
 class DepthMetrics(_SumStateMetric):
@@ -324,13 +324,13 @@ class DepthMetrics(_SumStateMetric):
         f = self._f
         if self.per_image:
             n = f("images")
-            out = {k: f(f"img_{k}") / n for k in DEPTH_KEYS}
+            out = {k: f(f"img_{k}") / n for k in DEPTH_METRICS}
         else:
             n = f("pixels")
             out = {"abs_rel": f("pix_abs_rel") / n, "sq_rel": f("pix_sq_rel") / n,
                    "rmse": (f("pix_sq") / n).sqrt(), "rmse_log": (f("pix_sq_log") / n).sqrt()}
             out.update({k: f(f"pix_{k}") / n for k in _DEPTH_DELTAS})
-        return {key: float(out[key]) for key in DEPTH_KEYS}
+        return {key: float(out[key]) for key in DEPTH_METRICS}
 
 
 class RegionMetrics(nn.Module):
@@ -412,7 +412,7 @@ class RegionMetrics(nn.Module):
             metric.reset()
 
 
-#: Decimals and unit per column of :func:`format_table`.
+#: Decimals and unit per column of :func:`metrics_table`.
 _COLUMN_FORMAT = {
     "epe": (3, "px"), "d1": (2, "%"), "density": (2, "%"), "overlap": (2, "%"),
     "accuracy": (2, "%"), "valid": (0, ""), "correct": (0, ""),
@@ -422,7 +422,7 @@ _COLUMN_FORMAT = {
 }
 
 
-def format_table(results: Mapping[str, Mapping[str, float]],
+def metrics_table(results: Mapping[str, Mapping[str, float]],
                  columns: Sequence[str] = ("d1", "epe", "bad1", "bad2", "bad3", "density",
                                            "overlap")) -> str:
     """A markdown table of metrics, one row per region.

@@ -12,7 +12,7 @@ from revlight.losses import (
     photometric,
     reconstruction_error,
     ssim,
-    warp_horizontal,
+    sample_along_rows,
     weighted_smooth_l1,
 )
 
@@ -42,9 +42,9 @@ def test_weighted_smooth_l1_by_hand_and_empty():
 def test_warp_shifts_by_the_disparity(align_corners):
     right = torch.arange(10.0).view(1, 1, 1, 10).expand(1, 1, 3, 10).contiguous()
     disp = torch.full((1, 1, 3, 10), 2.0)
-    left = warp_horizontal(right, disp, align_corners=align_corners)  # samples x - 2
+    left = sample_along_rows(right, disp, align_corners=align_corners)  # samples x - 2
     assert torch.allclose(left[..., 2:], right[..., :-2], atol=1e-5)
-    half = warp_horizontal(right, torch.full_like(disp, 0.5), sign=1.0, align_corners=align_corners)
+    half = sample_along_rows(right, torch.full_like(disp, 0.5), sign=1.0, align_corners=align_corners)
     assert torch.allclose(half[..., :-1], right[..., :-1] + 0.5, atol=1e-5)
 
 
@@ -53,7 +53,7 @@ def test_photometric_is_zero_for_the_true_disparity_and_sign_per_sample():
     right = torch.rand(1, 3, 16, 32)
     left = torch.roll(right, 3, dims=-1)  # left x = right x - 3
     d = torch.full((1, 1, 16, 32), 3.0)
-    err = reconstruction_error(left, warp_horizontal(right, d))
+    err = reconstruction_error(left, sample_along_rows(right, d))
     assert err[..., 4:-1].max() < 1e-5
     assert ssim(left, left).min() > 0.999
     # a mirrored pair (views kept) matches at x + d: per-sample signs pick the direction
@@ -63,7 +63,7 @@ def test_photometric_is_zero_for_the_true_disparity_and_sign_per_sample():
     good = photometric(pair_l, pair_r, d2, sign)
     bad = photometric(pair_l, pair_r, d2, -sign)
     assert good < 0.2 * bad  # only the columns warped from outside the image differ
-    mirrored = reconstruction_error(pair_l[1:], warp_horizontal(pair_r[1:], d, sign=1.0))
+    mirrored = reconstruction_error(pair_l[1:], sample_along_rows(pair_r[1:], d, sign=1.0))
     assert mirrored[..., 1:-4].max() < 1e-5
 
 

@@ -7,8 +7,8 @@ import math
 import pytest
 import torch
 
-from revlight.metrics import (DEPTH_KEYS, DISPARITY_KEYS, DepthMetrics, DisparityMetrics,
-                              RegionMetrics, format_table)
+from revlight.metrics import (DEPTH_METRICS, DISPARITY_METRICS, DepthMetrics, DisparityMetrics,
+                              RegionMetrics, metrics_table)
 
 INF, NAN = math.inf, math.nan
 approx = pytest.approx
@@ -54,7 +54,7 @@ def test_tiny_example_by_hand(per_image):
     m = DisparityMetrics(per_image=per_image)
     m.update(TINY_PRED, TINY_GT)
     out = m.compute()
-    assert tuple(out) == DISPARITY_KEYS
+    assert tuple(out) == DISPARITY_METRICS
     assert all(type(v) is float for v in out.values())
     assert out == approx(TINY_ANSWER)
 
@@ -239,7 +239,7 @@ def test_depth_by_hand():
     m = DepthMetrics()
     m.update(DEPTH_PRED, DEPTH_GT, focal=100.0, baseline=0.5)
     out = m.compute()
-    assert tuple(out) == DEPTH_KEYS
+    assert tuple(out) == DEPTH_METRICS
     log1, log2 = math.log(5 / 4), math.log(80 / 50)
     expected = {
         "abs_rel": (0.2 + 0 + 0.6) / 3,
@@ -301,7 +301,7 @@ def test_region_metrics_keys_and_values():
     rm.update(TINY_PRED, TINY_GT, gt_noc=gt_noc, obj=obj)
     out = rm.compute()
     assert list(out) == ["all", "noc", "obj"]
-    assert all(tuple(v) == DISPARITY_KEYS for v in out.values())
+    assert all(tuple(v) == DISPARITY_METRICS for v in out.values())
     assert out["all"] == approx(TINY_ANSWER)
     assert out["noc"]["d1"] == 0.0 and out["noc"]["valid"] == 3
     assert out["obj"]["valid"] == 2 and out["obj"]["epe"] == approx(7.0)
@@ -324,17 +324,17 @@ def test_region_metrics_per_image_forwarded_and_module():
     assert rm.state_dict() == {}
 
 
-# ---------------------------------------------------------------- format_table
+# ---------------------------------------------------------------- metrics_table
 
 
 def test_format_table():
-    table = format_table({"all": TINY_ANSWER, "noc": {"d1": NAN, "epe": 0.5}})
+    table = metrics_table({"all": TINY_ANSWER, "noc": {"d1": NAN, "epe": 0.5}})
     lines = table.splitlines()
     assert lines[0] == ("| region | d1 (%) | epe (px) | bad1 (%) | bad2 (%) | bad3 (%) | "
                         "density (%) | overlap (%) |")
     assert lines[2] == "| all | 25.00 | 4.375 | 75.00 | 75.00 | 50.00 | 83.33 | 80.00 |"
     assert lines[3] == "| noc | n/a | 0.500 | - | - | - | - | - |"
-    assert format_table({"all": TINY_ANSWER}, columns=("valid", "accuracy")).splitlines()[2] \
+    assert metrics_table({"all": TINY_ANSWER}, columns=("valid", "accuracy")).splitlines()[2] \
         == "| all | 4 | 75.00 |"
 
 

@@ -366,7 +366,7 @@ def upsample_disparity(disparity: Tensor, height: int, width: int) -> Tensor:
 
 
 # -- warping --------------------------------------------------------------------------------
-def warp_horizontal(
+def image_warp(
     image: Tensor, disparity: Tensor, align_corners: bool = True, padding_mode: str = "zeros"
 ) -> Tensor:
     """Sample ``image`` at ``(x - disparity, y)`` with ``grid_sample`` (bilinear).

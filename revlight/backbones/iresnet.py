@@ -45,7 +45,7 @@ from revlight.backbones.common import (
     horizontal_correlation,
     init_msra_,
     upsample_disparity,
-    warp_horizontal,
+    image_warp,
 )
 
 MULTIPLE = 64
@@ -161,7 +161,7 @@ class DisparityRefinement(nn.Module):
     def forward(
         self, up_1a2a: Tensor, up_1b2b: Tensor, conv1a: Tensor, conv1b: Tensor, disp0: Tensor
     ) -> tuple[Tensor, Tensor, Tensor]:
-        warped = warp_horizontal(up_1b2b, disp0, align_corners=True)
+        warped = image_warp(up_1b2b, disp0, align_corners=True)
         r_conv0 = self.r_conv0(torch.cat(((up_1a2a - warped).abs(), disp0, up_1a2a), 1))
         r_conv1 = self.r_conv1(r_conv0)
         corr = horizontal_correlation(self.c_conv1(conv1a), self.c_conv1(conv1b),

@@ -15,7 +15,7 @@ from revlight.registry import build
 #: dataset's disparity range (``max_disp``, read by the matcher and network configs) and the
 #: pipeline's training lengths for it (``schedule``) and the method's constants at its
 #: resolution (``scale``, read by the filter and consensus configs).
-LOADER_KEYS = ("loader", "val_split", "max_disp", "schedule", "scale")
+NON_DATASET_KEYS = ("loader", "val_split", "max_disp", "schedule", "scale")
 
 
 def dataset_from_config(data_cfg: Any, **overrides: Any) -> Dataset:
@@ -24,7 +24,7 @@ def dataset_from_config(data_cfg: Any, **overrides: Any) -> Dataset:
         OmegaConf.to_container(data_cfg, resolve=True)
         if isinstance(data_cfg, DictConfig) else dict(data_cfg)
     )
-    for key in LOADER_KEYS:
+    for key in NON_DATASET_KEYS:
         params.pop(key, None)
     params.update(overrides)
     return build("dataset", params.pop("name"), **params)

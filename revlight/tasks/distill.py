@@ -121,7 +121,7 @@ class DistillModule(FrameModule):
 def distill(cfg: Any) -> dict[str, dict[str, float]] | None:
     """The task: consensus proxies of every frame of ``data``."""
     from revlight.completion.module import load_completion
-    from revlight.metrics import format_table
+    from revlight.metrics import metrics_table
     from revlight.tasks.evaluate import score_folder, viz_scale
     from revlight.tasks.proxies import TABLE1_COLUMNS
 
@@ -156,7 +156,7 @@ def distill(cfg: Any) -> dict[str, dict[str, float]] | None:
           f"{out / 'consensus'}")
     if len(dataset) and "gt" in dataset[0]:
         metrics = score_folder(dataset, out / "consensus")
-        table = format_table(metrics, columns=TABLE1_COLUMNS)
+        table = metrics_table(metrics, columns=TABLE1_COLUMNS)
         write_metrics(out, metrics, table)
         print(f"\n{table}")
         return metrics

@@ -186,7 +186,7 @@ def viz_scale(cfg: Any, model: Any = None) -> float:
 
 def evaluate(cfg: Any) -> dict[str, dict[str, float]] | None:
     """The task: evaluate ``predictions`` (a folder) on ``data`` and write the metrics."""
-    from revlight.metrics import format_table
+    from revlight.metrics import metrics_table
 
     if cfg.get("predictions") is None and cfg.get("ckpt") is None:
         raise DataError(Path("."), "task=evaluate needs predictions=DIR (a folder of <id>.png) "
@@ -205,7 +205,7 @@ def evaluate(cfg: Any) -> dict[str, dict[str, float]] | None:
                                        max_depth=float(cfg.task.max_depth))
     if not trainer.is_global_zero:
         return None
-    table = format_table(results)
+    table = metrics_table(results)
     write_metrics(out, results, table)
     print(f"{dataset.name} {dataset.split}: {len(dataset)} frames, predictions "
           f"{predictions}\n\n{table}")

@@ -20,7 +20,7 @@ def component_rows() -> list[dict[str, str]]:
     return rows
 
 
-def format_table(rows: list[dict[str, str]], columns: list[str]) -> str:
+def listing_table(rows: list[dict[str, str]], columns: list[str]) -> str:
     """A plain-text table with a header row and aligned columns."""
     widths = {c: max([len(c)] + [len(str(r[c])) for r in rows]) for c in columns}
     line = lambda values: "  ".join(str(v).ljust(widths[c]) for c, v in zip(columns, values))  # noqa: E731
@@ -33,7 +33,7 @@ def list_components(cfg: Any = None) -> list[dict[str, str]]:
     """Print the table of registered components (and failed plugins) and return its rows."""
     rows = component_rows()
     empty = [k for k in KINDS if not any(r["kind"] == k for r in rows)]
-    print(format_table(rows, ["kind", "name", "provider", "module"]))
+    print(listing_table(rows, ["kind", "name", "provider", "module"]))
     if empty:
         print(f"\nkinds with nothing registered yet: {', '.join(empty)}")
     failed = [p for p in plugins.loaded() if p.error is not None]

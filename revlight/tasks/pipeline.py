@@ -115,7 +115,7 @@ def stage_key(stage_cfg: DictConfig, stage: str, upstream: dict[str, str]) -> st
 def pipeline(cfg: Any) -> dict[str, Any]:
     """The task: run ``task.stages`` in order, reusing finished ones."""
     from revlight.app import run
-    from revlight.metrics import format_table
+    from revlight.metrics import metrics_table
 
     out = output_dir(cfg)
     cache = Path(cfg.task.get("cache_dir") or out)
@@ -186,7 +186,7 @@ def pipeline(cfg: Any) -> dict[str, Any]:
     final = next((results[s] for s in ("evaluate", "distill", "proxies") if isinstance(results.get(s), dict)
                   and "noc" in results[s]), None)
     if final is not None:
-        table = format_table(final)
+        table = metrics_table(final)
         summary = stage_summary(results, stages)
         if summary:
             table = f"{table}\n\nWhat each stage achieved:\n\n{summary}"

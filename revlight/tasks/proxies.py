@@ -78,7 +78,7 @@ class ProxiesModule(FrameModule):
 
 def proxies(cfg: Any) -> dict[str, dict[str, float]] | None:
     """The task: proxies of ``proxy`` (by default the ``matcher`` + ``filter``) over ``data``."""
-    from revlight.metrics import format_table
+    from revlight.metrics import metrics_table
 
     out = output_dir(cfg)
     source = build_from_config("proxy", cfg.proxy)
@@ -98,7 +98,7 @@ def proxies(cfg: Any) -> dict[str, dict[str, float]] | None:
     print(f"proxies of {dataset.name} {dataset.split} ({len(dataset)} frames: {done} written, "
           f"{kept} kept) in {out / 'proxies'}")
     if metrics is not None:
-        table = format_table(metrics, columns=TABLE1_COLUMNS)
+        table = metrics_table(metrics, columns=TABLE1_COLUMNS)
         write_metrics(out, metrics, table)
         print(f"\n{table}")
     return metrics

@@ -467,23 +467,23 @@ def test_cost_volumes_pass_gradients():
 def test_warping_by_hand():
     image = torch.tensor([[[[1.0, 2.0, 3.0, 4.0, 5.0]] * 3]])  # 1 x 1 x 3 x 5, rows alike
     # align_corners=True: exactly image[x - d], zeros outside.
-    one = common.warp_horizontal(image, torch.ones(1, 1, 3, 5))
+    one = common.image_warp(image, torch.ones(1, 1, 3, 5))
     assert one[0, 0].tolist() == [[0.0, 1.0, 2.0, 3.0, 4.0]] * 3
-    half = common.warp_horizontal(image, torch.full((1, 1, 3, 5), 1.5))
+    half = common.image_warp(image, torch.full((1, 1, 3, 5), 1.5))
     assert torch.allclose(half[0, 0], torch.tensor([[0.0, 0.5, 1.5, 2.5, 3.5]] * 3))
-    negative = common.warp_horizontal(image, torch.full((1, 1, 3, 5), -2.0))
+    negative = common.image_warp(image, torch.full((1, 1, 3, 5), -2.0))
     assert negative[0, 0].tolist() == [[3.0, 4.0, 5.0, 0.0, 0.0]] * 3
     # align_corners=False with the same normalisation (the authors' code on PyTorch >= 1.3):
     # x lands on (x - d) * 5/4 - 1/2 and y on y * 3/2 - 1/2. With d = 0: columns -0.5, 0.75,
     # 2, 3.25, 4.5 -> 0.5, 1.75, 3, 4.25, 2.5 (half a pixel of zeros at both ends); rows
     # -0.5, 1, 2.5 -> 0.5, 1, 0.5 of that.
-    shifted = common.warp_horizontal(image, torch.zeros(1, 1, 3, 5), align_corners=False)
+    shifted = common.image_warp(image, torch.zeros(1, 1, 3, 5), align_corners=False)
     row = torch.tensor([0.5, 1.75, 3.0, 4.25, 2.5])
     assert torch.allclose(shifted[0, 0], torch.stack([0.5 * row, row, 0.5 * row]))
     # Per-pixel disparities and several channels.
     two = image.repeat(2, 2, 1, 1)
     disparity = torch.tensor([0.0, 1.0, 2.0, 1.0, 0.0]).view(1, 1, 1, 5).repeat(2, 1, 3, 1)
-    out = common.warp_horizontal(two, disparity)
+    out = common.image_warp(two, disparity)
     assert out.shape == (2, 2, 3, 5) and out[1, 1, 2].tolist() == [1.0, 1.0, 1.0, 3.0, 5.0]
 
 

@@ -95,11 +95,11 @@ def test_option_composes_and_names_a_component(group, option, tmp_path):
     elif group == "data":
         # The dataset's arguments are its constructor's, and the loader's are the
         # DataModule's; nothing is read (the data need not be there).
-        from revlight.data.module import LOADER_KEYS, StereoDataModule
+        from revlight.data.module import NON_DATASET_KEYS, StereoDataModule
 
         params = OmegaConf.to_container(node, resolve=True)
         name = params.pop("name")
-        for key in LOADER_KEYS:
+        for key in NON_DATASET_KEYS:
             params.pop(key, None)
         check_arguments(registry("dataset").get(name), params, f"dataset '{name}'")
         StereoDataModule(node, flip="stereo")
