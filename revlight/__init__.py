@@ -29,6 +29,10 @@ from revlight.registry import (
     registry,
 )
 
+# The plugin loader installs itself in the registries: they load the installed plugins on
+# their first lookup (REVLIGHT_NO_PLUGINS=1 turns that off).
+from revlight import plugins as _plugins  # noqa: E402,F401
+
 __version__ = "0.1.0"
 
 __all__ = [

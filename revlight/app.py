@@ -14,7 +14,6 @@ from typing import Any
 
 from omegaconf import DictConfig
 
-from revlight import plugins
 from revlight.registry import registry
 
 CONFIG_MODULE = "revlight.conf"
@@ -68,7 +67,9 @@ def main() -> None:
     """Console entry: compose the config from the command line and run its task."""
     import hydra
 
-    plugins.install_search_path()
+    from revlight._hydra import install_search_path
+
+    install_search_path()
     hydra.main(
         version_base=VERSION_BASE, config_path=f"pkg://{CONFIG_MODULE}", config_name=CONFIG_NAME
     )(_run_cli)()
@@ -83,6 +84,8 @@ def compose(overrides: Sequence[str] = (), config_name: str = CONFIG_NAME) -> Di
     from hydra import compose as hydra_compose
     from hydra import initialize_config_module
 
-    plugins.install_search_path()
+    from revlight._hydra import install_search_path
+
+    install_search_path()
     with initialize_config_module(config_module=CONFIG_MODULE, version_base=VERSION_BASE):
         return hydra_compose(config_name=config_name, overrides=list(overrides))

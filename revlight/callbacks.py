@@ -20,10 +20,13 @@ validation metric counts and which way is better.
 from __future__ import annotations
 
 import logging
+import sys
 from pathlib import Path
 from typing import Any
 
 from lightning.pytorch.callbacks import Callback, ModelCheckpoint
+
+from revlight.checkpoints import CHECKPOINTS
 
 log = logging.getLogger("revlight")
 
@@ -66,6 +69,40 @@ class BestCheckpoint(ModelCheckpoint):
             super().on_validation_end(trainer, pl_module)
 
 
+def stderr_progress_bar() -> Any:
+    """Lightning's progress bar, drawn on stderr."""
+    from lightning.pytorch.callbacks import TQDMProgressBar
+
+    class StderrProgressBar(TQDMProgressBar):
+        """Lightning's progress bar (rate, ETA) on stderr: stdout holds what a task prints."""
+
+        @staticmethod
+        def _on_stderr(make: Any) -> Any:
+            # Lightning's bars take ``file=sys.stdout`` when made; point it at stderr then.
+            stdout, sys.stdout = sys.stdout, sys.stderr
+            try:
+                return make()
+            finally:
+                sys.stdout = stdout
+
+        def init_sanity_tqdm(self):
+            return self._on_stderr(super().init_sanity_tqdm)
+
+        def init_train_tqdm(self):
+            return self._on_stderr(super().init_train_tqdm)
+
+        def init_validation_tqdm(self):
+            return self._on_stderr(super().init_validation_tqdm)
+
+        def init_predict_tqdm(self):
+            return self._on_stderr(super().init_predict_tqdm)
+
+        def init_test_tqdm(self):
+            return self._on_stderr(super().init_test_tqdm)
+
+    return StderrProgressBar(refresh_rate=1)
+
+
 def build_callbacks(cfg: Any, out: Path, checkpoint_every: int | None, validates: bool,
                     has_logger: bool, viz_every: int = 0) -> list[Any]:
     """The Trainer's callbacks from the ``callbacks`` config.
@@ -83,14 +120,13 @@ def build_callbacks(cfg: Any, out: Path, checkpoint_every: int | None, validates
     from lightning.pytorch.callbacks import EarlyStopping, LearningRateMonitor
     from omegaconf import DictConfig, OmegaConf
 
-    from revlight.tasks.training import CHECKPOINTS, _stderr_bar
 
     if isinstance(cfg, DictConfig):
         cfg = OmegaConf.to_container(cfg, resolve=True)
     cfg = dict(cfg or {"best": False, "lr_monitor": False, "progress_bar": True})
     monitor = cfg.get("monitor") or DEFAULT_MONITOR
     mode = cfg.get("mode", "min")
-    callbacks: list[Any] = [_stderr_bar()] if cfg.get("progress_bar", True) else []
+    callbacks: list[Any] = [stderr_progress_bar()] if cfg.get("progress_bar", True) else []
     if checkpoint_every is not None:
         # No version counter: a run resumed from a periodic save (whose callback state does
         # not know the file yet) must overwrite last.ckpt, not start a last-v1.ckpt beside it.

@@ -24,27 +24,12 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import torch
-import torch.nn.functional as F
 from torch import Tensor
 
+# The completion network's inputs, as its training draws them: every inference draws alike.
+from revlight.completion.inputs import pad_to_multiple, sample_points
+
 __all__ = ["Consensus", "StreamingMoments", "colour_jitter", "pad_to_multiple", "sample_points"]
-
-
-def sample_points(proxy: Tensor, p: float, generator: torch.Generator | None = None) -> Tensor:
-    """Keep each valid proxy pixel independently with probability ``p``; the rest become 0.
-
-    Args:
-        proxy: B x 1 x H x W disparity, 0 = none.
-        p: keep probability in [0, 1].
-        generator: a generator on ``proxy``'s device (default: torch's global one).
-
-    Returns:
-        B x 1 x H x W: the kept points, 0 elsewhere.
-    """
-    if not 0.0 <= p <= 1.0:
-        raise ValueError(f"sampling probability must be in [0, 1], got {p}")
-    keep = torch.rand(proxy.shape, generator=generator, device=proxy.device) < p
-    return torch.where(keep & (proxy > 0), proxy, torch.zeros_like(proxy))
 
 
 class StreamingMoments:
@@ -103,17 +88,6 @@ def colour_jitter(images: Tensor, p: float, gamma: tuple[float, float] = (0.8, 1
     k = uniform(*brightness, 1, 1, 1) * uniform(*gains, 3, 1, 1)
     changed = (images.clamp(0, 1) ** g * k).clamp(0, 1)
     return torch.where(on, changed, images)
-
-
-def pad_to_multiple(image: Tensor, sparse: Tensor, multiple: int) -> tuple[Tensor, Tensor, tuple[int, int]]:
-    """Pad on the bottom and right to a multiple of ``multiple``: the image by edge
-    replication, the sparse points with zeros (no point). Returns both and the original size."""
-    h, w = image.shape[-2:]
-    ph, pw = (-h) % multiple, (-w) % multiple
-    if ph or pw:
-        image = F.pad(image, (0, pw, 0, ph), mode="replicate")
-        sparse = F.pad(sparse, (0, pw, 0, ph))
-    return image, sparse, (h, w)
 
 
 #: How A's colour changes are drawn: once per frame (the code) or per inference (the paper).

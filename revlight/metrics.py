@@ -29,6 +29,8 @@ __all__ = ["DepthMetrics", "DisparityMetrics", "RegionMetrics", "metrics_table"]
 #: Keys returned by :meth:`DisparityMetrics.compute`, in this order.
 DISPARITY_METRICS = ("epe", "d1", "bad1", "bad2", "bad3", "density", "overlap", "valid", "correct",
                   "accuracy")
+#: The columns of Table 1 (the proxies' statistics) that task=proxies and task=distill print.
+TABLE1_COLUMNS = ("density", "overlap", "d1", "epe", "bad1", "bad3")
 #: Keys returned by :meth:`DepthMetrics.compute`, in this order.
 DEPTH_METRICS = ("abs_rel", "sq_rel", "rmse", "rmse_log", "a1", "a2", "a3")
 #: BADk thresholds (px).
@@ -454,3 +456,18 @@ def metrics_table(results: Mapping[str, Mapping[str, float]],
     for region, values in results.items():
         lines.append(f"| {region} | " + " | ".join(cell(c, values.get(c)) for c in columns) + " |")
     return "\n".join(lines)
+
+
+def log_validation(module: Any, metrics: Any, keys: tuple[str, ...]) -> None:
+    """Log ``val/<region>_<key>`` from a :class:`revlight.metrics.RegionMetrics` and reset it;
+    nothing when it saw no frame."""
+    try:
+        results = metrics.compute()
+    except (ValueError, RuntimeError):  # nothing was validated
+        return
+    finally:
+        metrics.reset()
+    for region, values in results.items():
+        for key in keys:
+            if key in values:
+                module.log(f"val/{region}_{key}", float(values[key]))

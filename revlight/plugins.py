@@ -27,7 +27,7 @@ import warnings
 from collections.abc import Iterable
 from pathlib import Path
 
-from revlight.registry import REGISTRIES, providing
+from revlight.registry import REGISTRIES, install_loader, providing
 
 GROUP = "revlight.plugins"
 ENV_DISABLE = "REVLIGHT_NO_PLUGINS"
@@ -213,11 +213,6 @@ def conf_dirs() -> list[tuple[str, Path]]:
     return [(p.package, p.conf_dir) for p in _state.plugins if p.conf_dir is not None]
 
 
-# -- Hydra: plugin conf/ folders on the config search path ------------------------------
-def install_search_path() -> None:
-    """Make Hydra search every plugin's ``conf/`` folder after revlight's own configs."""
-    from hydra.core.plugins import Plugins
-
-    from revlight._hydra import RevlightSearchPath
-
-    Plugins.instance().register(RevlightSearchPath)
+# Every registry loads the plugins before its first lookup, and asks here why a name it
+# lacks may be missing; importing revlight (its __init__ imports this module) installs that.
+install_loader(autoload, failure_for)

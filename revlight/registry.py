@@ -3,7 +3,8 @@
 A registry maps a name to a component (a class or a factory function) and knows which
 package provides it. Built-ins are listed lazily as ``"module:Attr"`` strings and imported
 only when built, so importing revlight never imports every model. Plugins register through
-:func:`register` while :mod:`revlight.plugins` loads them.
+:func:`register` while :mod:`revlight.plugins` loads them; that loader installs itself here
+(:func:`install_loader`), so this module imports nothing of it.
 
 The contract of every kind (what a component receives and returns) is written in
 :data:`CONTRACTS` and checked by :meth:`Registry.build` on the object it built.
@@ -362,11 +363,31 @@ def _same_target(a: Any, b: Any) -> bool:
         return False
 
 
+@dataclasses.dataclass
+class _Loader:
+    """What the plugin loader (:mod:`revlight.plugins`, a layer above) installs here: how
+    to load the plugins before a lookup, and why a name may be missing. The registry knows no
+    more of plugins than these two calls, so the core imports nothing above it."""
+
+    load: Callable[[], None] | None = None
+    failure: Callable[[str, str], tuple[str, BaseException | None] | None] | None = None
+
+
+_loader = _Loader()
+
+
+def install_loader(
+    load: Callable[[], None],
+    failure: Callable[[str, str], tuple[str, BaseException | None] | None],
+) -> None:
+    """Have every registry call ``load()`` before a lookup, and ``failure(kind, name)`` to
+    explain an unknown name (the plugin loader installs itself so when it is imported)."""
+    _loader.load, _loader.failure = load, failure
+
+
 def _failure_cause(kind: str, name: str) -> tuple[str, BaseException | None] | None:
     """Why ``name`` may be missing: a plugin that failed to load (message, its exception)."""
-    from revlight import plugins  # local: plugins imports this module
-
-    return plugins.failure_for(kind, name)
+    return _loader.failure(kind, name) if _loader.failure is not None else None
 
 
 def check_arguments(factory: Any, kwargs: dict[str, Any], what: str) -> None:
@@ -409,9 +430,8 @@ def check_arguments(factory: Any, kwargs: dict[str, Any], what: str) -> None:
 
 # -- the registries of the running process: one per kind -------------------------------
 def _autoload() -> None:
-    from revlight import plugins  # local: plugins imports this module
-
-    plugins.autoload()
+    if _loader.load is not None:
+        _loader.load()
 
 
 def _make_registries() -> dict[str, Registry]:

@@ -30,27 +30,16 @@ from typing import Any
 import torch
 from torch import Tensor, nn
 
+from revlight.checkpoints import read_checkpoint
 from revlight.data.io import DataError
+
+__all__ = ["backbone_from_checkpoint", "load_backbone", "load_state_dict_checked",
+           "read_checkpoint", "read_state_dict", "state_dict_of"]
 
 _DATA_PARALLEL = "module."
 _LIGHTNING = "backbone."
 #: How many names an error lists before "... and N more".
 _SHOWN = 8
-
-
-def read_checkpoint(path: str | os.PathLike) -> Any:
-    """The object a checkpoint file holds, read weights-only onto the CPU.
-
-    Raises:
-        DataError: the file is missing or cannot be read as a weights-only checkpoint.
-    """
-    path = Path(path)
-    if not path.is_file():
-        raise DataError(path, "no such checkpoint file")
-    try:
-        return torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as exc:  # a pickle that is not plain weights, a truncated file, ...
-        raise DataError(path, f"cannot be read as a weights-only checkpoint: {exc}") from exc
 
 
 def state_dict_of(checkpoint: Any, path: str | os.PathLike) -> dict[str, Tensor]:
@@ -151,8 +140,8 @@ def load_backbone(name: str, path: str | os.PathLike, **kwargs: object) -> nn.Mo
 def backbone_from_checkpoint(name: str, checkpoint: Any, path: str | os.PathLike,
                              **kwargs: object) -> nn.Module:
     """:func:`load_backbone` from a checkpoint already read from ``path`` (named in errors)."""
-    import revlight
+    from revlight.registry import build
 
-    model = revlight.build("backbone", name, **kwargs)
+    model = build("backbone", name, **kwargs)
     load_state_dict_checked(model, state_dict_of(checkpoint, path), path, name)
     return model.eval()

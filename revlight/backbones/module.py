@@ -131,7 +131,7 @@ class StereoModule(L.LightningModule):
         self.val_metrics.update(pred, batch["gt"], gt_noc=batch.get("gt_noc"), obj=batch.get("obj"))
 
     def on_validation_epoch_end(self) -> None:
-        from revlight.tasks.training import log_validation
+        from revlight.metrics import log_validation
 
         log_validation(self, self.val_metrics, VAL_KEYS)
 

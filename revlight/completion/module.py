@@ -35,7 +35,7 @@ import lightning as L
 import torch
 from torch import Tensor
 
-from revlight.consensus import pad_to_multiple, sample_points
+from revlight.completion.inputs import pad_to_multiple, sample_points
 from revlight.losses import (
     BERHU_MAX,
     berhu,
@@ -197,7 +197,7 @@ class MCNModule(L.LightningModule):
         self.val_metrics.update(pred, batch["gt"], gt_noc=batch.get("gt_noc"))
 
     def on_validation_epoch_end(self) -> None:
-        from revlight.tasks.training import log_validation
+        from revlight.metrics import log_validation
 
         log_validation(self, self.val_metrics, VAL_KEYS)
 
@@ -218,7 +218,7 @@ def load_completion(path: str | Path) -> torch.nn.Module:
     Raises:
         DataError: a missing or unreadable file, or one that is not an MCN checkpoint.
     """
-    from revlight.backbones.loading import read_checkpoint
+    from revlight.checkpoints import read_checkpoint
     from revlight.data.io import DataError
 
     path = Path(path)

@@ -1,4 +1,5 @@
-"""What several tasks share: output folders, result files, progress."""
+"""What several tasks share: output folders, their inputs (a proxy folder, a stereo network's
+checkpoint), result files, progress."""
 
 from __future__ import annotations
 
@@ -8,7 +9,7 @@ from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import Any, TypeVar
 
-from revlight.data.io import atomic_write_text
+from revlight.data.io import DataError, atomic_write_text
 
 T = TypeVar("T")
 
@@ -26,8 +27,6 @@ def output_dir(cfg: Any) -> Path:
     Raises:
         DataError: ``output_dir`` (or a folder above it) is a file.
     """
-    from revlight.data.io import DataError
-
     path = Path(cfg.output_dir)
     blocking = next((p for p in (path, *path.parents) if p.exists() and not p.is_dir()), None)
     if blocking is not None:
@@ -49,3 +48,50 @@ def progress(items: Iterable[T], total: int, desc: str) -> Iterator[T]:
 
     yield from tqdm(items, total=total, desc=desc, unit="frame", file=sys.stderr,
                     dynamic_ncols=True, mininterval=1.0)
+
+
+def require_proxies(cfg: Any, task: str) -> Path:
+    """The ``proxies`` folder a task needs, checked."""
+    if cfg.get("proxies") is None:
+        raise DataError(Path("."), f"task={task} needs proxies=DIR (a folder of <id>.png, e.g. "
+                                   f"the proxies/ of task=proxies)")
+    folder = Path(cfg.proxies)
+    if not folder.is_dir():
+        raise DataError(folder, "proxy folder not found (run task=proxies first)")
+    return folder
+
+
+def load_model(cfg: Any) -> Any:
+    """The backbone of ``cfg.ckpt`` in eval mode: a revlight checkpoint names its network;
+    other formats take the ``backbone`` config's; a known checkpoint's name
+    (``revlight.backbones.known``) its downloaded, verified file and its entry's network."""
+    from omegaconf import OmegaConf
+
+    from revlight.backbones import known
+    from revlight.backbones.loading import backbone_from_checkpoint
+    from revlight.checkpoints import read_checkpoint
+
+    if cfg.get("ckpt") is None:
+        raise DataError(Path("."), "this task needs ckpt=PATH (a train_stereo checkpoint or "
+                                   "released weights with backbone=NAME)")
+    path, entry = Path(cfg.ckpt), None
+    if not path.exists() and str(cfg.ckpt) in known.KNOWN:
+        path, entry = known.resolve(str(cfg.ckpt))
+    checkpoint = read_checkpoint(path)
+    hparams = checkpoint.get("hyper_parameters") if isinstance(checkpoint, dict) else None
+    if entry is not None:
+        params = {"name": entry.backbone, **entry.arguments}
+        if cfg.get("backbone") is not None:
+            chosen = OmegaConf.to_container(cfg.backbone, resolve=True)
+            if chosen["name"] != entry.backbone:
+                raise DataError(path, f"holds a {entry.backbone}, not the chosen "
+                                      f"backbone={chosen['name']}: leave backbone= out")
+            params = {**chosen, **entry.arguments}
+    elif isinstance(hparams, dict) and isinstance(hparams.get("backbone"), dict):
+        params = dict(hparams["backbone"])
+    elif cfg.get("backbone") is not None:
+        params = OmegaConf.to_container(cfg.backbone, resolve=True)
+    else:
+        raise DataError(path, "does not say which network it holds: add backbone=NAME")
+    name = params.pop("name")
+    return backbone_from_checkpoint(name, checkpoint, path, **params)

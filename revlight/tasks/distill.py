@@ -28,9 +28,9 @@ import torch
 from revlight.data import io
 from revlight.data.module import dataset_from_config
 from revlight.registry import build_from_config
-from revlight.tasks.common import output_dir, write_metrics
-from revlight.tasks.train_mcn import require_proxies
+from revlight.tasks.common import output_dir, require_proxies, write_metrics
 from revlight.tasks.frames import FrameModule, predict_frames
+from revlight.tasks.scoring import score_folder, viz_scale
 
 log = logging.getLogger("revlight")
 
@@ -121,9 +121,7 @@ class DistillModule(FrameModule):
 def distill(cfg: Any) -> dict[str, dict[str, float]] | None:
     """The task: consensus proxies of every frame of ``data``."""
     from revlight.completion.module import load_completion
-    from revlight.metrics import metrics_table
-    from revlight.tasks.evaluate import score_folder, viz_scale
-    from revlight.tasks.proxies import TABLE1_COLUMNS
+    from revlight.metrics import TABLE1_COLUMNS, metrics_table
 
     out = output_dir(cfg)
     proxies = require_proxies(cfg, "distill")

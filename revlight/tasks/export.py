@@ -28,8 +28,7 @@ from typing import Any
 import torch
 
 from revlight.data.io import atomic_write_text
-from revlight.tasks.common import output_dir
-from revlight.tasks.predict import load_model
+from revlight.tasks.common import load_model, output_dir
 
 FORMATS = {"torchscript": "pt", "onnx": "onnx"}
 

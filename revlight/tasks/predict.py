@@ -17,48 +17,15 @@ from pathlib import Path
 from typing import Any
 
 import torch
-from omegaconf import OmegaConf
 
 from revlight.data import io
 from revlight.data.datasets.base import size_error
 from revlight.data.io import DataError
-from revlight.tasks.common import output_dir
+from revlight.tasks.common import load_model, output_dir
 from revlight.tasks.frames import FrameModule, predict_frames
+from revlight.tasks.scoring import save_frame_viz, viz_scale
 
 log = logging.getLogger("revlight")
-
-
-def load_model(cfg: Any) -> torch.nn.Module:
-    """The backbone of ``cfg.ckpt`` in eval mode: a revlight checkpoint names its network;
-    other formats take the ``backbone`` config's; a known checkpoint's name
-    (``revlight.backbones.known``) its downloaded, verified file and its entry's network."""
-    from revlight.backbones import known
-    from revlight.backbones.loading import backbone_from_checkpoint, read_checkpoint
-
-    if cfg.get("ckpt") is None:
-        raise DataError(Path("."), "this task needs ckpt=PATH (a train_stereo checkpoint or "
-                                   "released weights with backbone=NAME)")
-    path, entry = Path(cfg.ckpt), None
-    if not path.exists() and str(cfg.ckpt) in known.KNOWN:
-        path, entry = known.resolve(str(cfg.ckpt))
-    checkpoint = read_checkpoint(path)
-    hparams = checkpoint.get("hyper_parameters") if isinstance(checkpoint, dict) else None
-    if entry is not None:
-        params = {"name": entry.backbone, **entry.arguments}
-        if cfg.get("backbone") is not None:
-            chosen = OmegaConf.to_container(cfg.backbone, resolve=True)
-            if chosen["name"] != entry.backbone:
-                raise DataError(path, f"holds a {entry.backbone}, not the chosen "
-                                      f"backbone={chosen['name']}: leave backbone= out")
-            params = {**chosen, **entry.arguments}
-    elif isinstance(hparams, dict) and isinstance(hparams.get("backbone"), dict):
-        params = dict(hparams["backbone"])
-    elif cfg.get("backbone") is not None:
-        params = OmegaConf.to_container(cfg.backbone, resolve=True)
-    else:
-        raise DataError(path, "does not say which network it holds: add backbone=NAME")
-    name = params.pop("name")
-    return backbone_from_checkpoint(name, checkpoint, path, **params)
 
 
 def _to_tensor(image: Any) -> torch.Tensor:
@@ -113,8 +80,6 @@ class PredictModule(FrameModule):
         disparity = predict_pair(self.model, batch["left"], batch["right"])
         io.write_disparity(path, disparity[0, 0].float().cpu().numpy())
         if self.save_viz:
-            from revlight.tasks.evaluate import save_frame_viz
-
             save_frame_viz(self.out / "viz" / f"{sample_id}.png", batch, disparity,
                            self.viz_max_disp)
         return {"id": sample_id, "done": True}
@@ -132,8 +97,6 @@ def predict(cfg: Any) -> dict[str, Any] | None:
         from revlight.data.module import dataset_from_config
 
         frames = dataset_from_config(cfg.data)
-    from revlight.tasks.evaluate import viz_scale
-
     module = PredictModule(model, out, bool(cfg.task.save_viz), bool(cfg.task.overwrite),
                            viz_scale(cfg, model), str(cfg.task.get("format", "png")))
     trainer, _, (written, kept) = predict_frames(cfg, module, frames, out, "predict")

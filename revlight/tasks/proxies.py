@@ -27,7 +27,6 @@ from revlight.tasks.frames import FrameModule, predict_frames
 
 log = logging.getLogger("revlight")
 
-TABLE1_COLUMNS = ("density", "overlap", "d1", "epe", "bad1", "bad3")
 
 
 def right_view(source: Any, batch: dict[str, Any]) -> Tensor:
@@ -78,7 +77,7 @@ class ProxiesModule(FrameModule):
 
 def proxies(cfg: Any) -> dict[str, dict[str, float]] | None:
     """The task: proxies of ``proxy`` (by default the ``matcher`` + ``filter``) over ``data``."""
-    from revlight.metrics import metrics_table
+    from revlight.metrics import TABLE1_COLUMNS, metrics_table
 
     out = output_dir(cfg)
     source = build_from_config("proxy", cfg.proxy)

@@ -26,22 +26,11 @@ from torch.utils.data import DataLoader, Subset
 
 from revlight.data.io import DataError
 from revlight.data.module import StereoDataModule, dataset_from_config
-from revlight.tasks.common import container, output_dir
+from revlight.tasks.common import container, output_dir, require_proxies
 from revlight.tasks.training import (build_trainer, finish_training, load_initial_weights,
                                      resume_checkpoint)
 
 log = logging.getLogger("revlight")
-
-
-def require_proxies(cfg: Any, task: str) -> Path:
-    """The ``proxies`` folder a task needs, checked."""
-    if cfg.get("proxies") is None:
-        raise DataError(Path("."), f"task={task} needs proxies=DIR (a folder of <id>.png, e.g. "
-                                   f"the proxies/ of task=proxies)")
-    folder = Path(cfg.proxies)
-    if not folder.is_dir():
-        raise DataError(folder, "proxy folder not found (run task=proxies first)")
-    return folder
 
 
 def _check_crop(crop: Any, multiple: int) -> None:

@@ -3,86 +3,14 @@
 from __future__ import annotations
 
 import logging
-import sys
 from pathlib import Path
 from typing import Any
 
 from omegaconf import DictConfig, OmegaConf
 
+from revlight.checkpoints import CHECKPOINTS, read_checkpoint, safe_checkpoint_io
+
 log = logging.getLogger("revlight")
-
-#: Where a training task keeps its checkpoints, under its output_dir.
-CHECKPOINTS = "checkpoints"
-
-
-def _stderr_bar() -> Any:
-    from lightning.pytorch.callbacks import TQDMProgressBar
-
-    class StderrProgressBar(TQDMProgressBar):
-        """Lightning's progress bar (rate, ETA) on stderr: stdout holds what a task prints."""
-
-        @staticmethod
-        def _on_stderr(make: Any) -> Any:
-            # Lightning's bars take ``file=sys.stdout`` when made; point it at stderr then.
-            stdout, sys.stdout = sys.stdout, sys.stderr
-            try:
-                return make()
-            finally:
-                sys.stdout = stdout
-
-        def init_sanity_tqdm(self):
-            return self._on_stderr(super().init_sanity_tqdm)
-
-        def init_train_tqdm(self):
-            return self._on_stderr(super().init_train_tqdm)
-
-        def init_validation_tqdm(self):
-            return self._on_stderr(super().init_validation_tqdm)
-
-        def init_predict_tqdm(self):
-            return self._on_stderr(super().init_predict_tqdm)
-
-        def init_test_tqdm(self):
-            return self._on_stderr(super().init_test_tqdm)
-
-    return StderrProgressBar(refresh_rate=1)
-
-
-def safe_checkpoint_io() -> Any:
-    """Lightning's checkpoint IO for every Trainer revlight builds: checkpoints are written
-    atomically in their own folder (serialised in memory, a temporary file beside the target,
-    fsync, rename: a full disk or a kill leaves the previous checkpoint and no temporary file)
-    and read with ``weights_only=True`` whatever torch's default or
-    ``TORCH_FORCE_NO_WEIGHTS_ONLY_LOAD`` (a checkpoint that would run code is refused); a file
-    that cannot be read is a :class:`~revlight.data.io.DataError` naming it and the ways on."""
-    import io
-
-    import torch
-    from lightning.pytorch.plugins.io import TorchCheckpointIO
-
-    from revlight.data.io import DataError, atomic_write_bytes
-
-    class SafeCheckpointIO(TorchCheckpointIO):
-        def save_checkpoint(self, checkpoint: dict[str, Any], path: Any,
-                            storage_options: Any = None) -> None:
-            buffer = io.BytesIO()
-            torch.save(checkpoint, buffer)
-            atomic_write_bytes(path, buffer.getvalue(), fsync=True)
-
-        def load_checkpoint(self, path: Any, map_location: Any = None,
-                            weights_only: bool | None = None) -> dict[str, Any]:
-            from revlight.backbones.loading import read_checkpoint
-
-            try:  # the project's one weights-only reader, whatever torch's default
-                return read_checkpoint(path)
-            except DataError as exc:
-                if not Path(path).is_file():
-                    raise
-                raise DataError(exc.path, f"{exc.problem}; start afresh "
-                                            "with task.resume=false, or delete the file") from exc
-
-    return SafeCheckpointIO()
-
 
 def trainer_arguments(cfg: Any) -> dict[str, Any]:
     """The ``trainer`` config as Trainer keyword arguments."""
@@ -184,7 +112,7 @@ def load_initial_weights(model: Any, path: str | None, kind: str, name: str,
     """
     if path is None:
         return
-    from revlight.backbones.loading import (load_state_dict_checked, read_checkpoint,
+    from revlight.backbones.loading import (load_state_dict_checked,
                                             state_dict_of)
 
     checkpoint = read_checkpoint(path)
@@ -212,18 +140,3 @@ def finish_training(trainer: Any, out: Path, what: str) -> dict[str, Any]:
     if shown and trainer.is_global_zero:
         print("\n".join(f"  {k}: {v:.3f}" for k, v in sorted(shown.items())))
     return {"checkpoint": str(last), "steps": int(trainer.global_step), **metrics}
-
-
-def log_validation(module: Any, metrics: Any, keys: tuple[str, ...]) -> None:
-    """Log ``val/<region>_<key>`` from a :class:`revlight.metrics.RegionMetrics` and reset it;
-    nothing when it saw no frame."""
-    try:
-        results = metrics.compute()
-    except (ValueError, RuntimeError):  # nothing was validated
-        return
-    finally:
-        metrics.reset()
-    for region, values in results.items():
-        for key in keys:
-            if key in values:
-                module.log(f"val/{region}_{key}", float(values[key]))
