@@ -1,9 +1,25 @@
-"""The built-in components, listed lazily: kind -> {name: "module:Attr"}.
+"""The kinds of component and the built-in components, listed lazily as "module:Attr".
 
 Nothing here is imported until it is built; ``python -m revlight task=list`` shows the table.
 Add a built-in by writing its module and one line below, plus its config in ``conf/<kind>/``.
 """
 
+#: kind -> where its contract is written (a revlight.registry.Contract beside the kind): what
+#: its components receive and return. One registry per kind; the order is task=list's.
+CONTRACTS: dict[str, str] = {
+    "matcher": "revlight.matching.base:CONTRACT",
+    "filter": "revlight.filters:CONTRACT",
+    "completion": "revlight.completion:CONTRACT",
+    "consensus": "revlight.consensus:CONTRACT",
+    "backbone": "revlight.backbones:CONTRACT",
+    "proxy": "revlight.proxies:CONTRACT",
+    "dataset": "revlight.data.datasets:CONTRACT",
+    "loss": "revlight.losses:CONTRACT",
+    "logger": "revlight.loggers:CONTRACT",
+    "task": "revlight.tasks:CONTRACT",
+}
+
+#: kind -> {name: "module:Attr"}: nothing here is imported until it is built.
 BUILTINS: dict[str, dict[str, str]] = {
     "backbone": {
         "gwcnet": "revlight.backbones.gwcnet:GwcNet",
@@ -16,6 +32,13 @@ BUILTINS: dict[str, dict[str, str]] = {
     },
     "consensus": {
         "mean_variance": "revlight.consensus:Consensus",
+    },
+    "logger": {
+        "csv": "revlight.loggers:csv",
+        "mlflow": "revlight.loggers:mlflow",
+        "none": "revlight.loggers:none",
+        "tensorboard": "revlight.loggers:tensorboard",
+        "wandb": "revlight.loggers:wandb",
     },
     "dataset": {
         "drivingstereo": "revlight.data.datasets.drivingstereo:DrivingStereo",

@@ -28,6 +28,16 @@ from torch import Tensor
 
 # The completion network's inputs, as its training draws them: every inference draws alike.
 from revlight.completion.inputs import pad_to_multiple, sample_points
+from revlight.registry import Contract
+
+#: The contract of the ``consensus`` kind, checked on every consensus the registry builds.
+CONTRACT = Contract(
+    "consensus(model, image 1 x 3 x H x W, proxy 1 x 1 x H x W) -> (proxy, variance), each"
+    " 1 x 1 x H x W: the distilled proxy (0 = invalid) and the per-pixel variance of the"
+    " model's inferences; model(image, sparse) -> list of disparities, finest last.",
+    callable,
+    "a callable",
+)
 
 __all__ = ["Consensus", "StreamingMoments", "colour_jitter", "pad_to_multiple", "sample_points"]
 

@@ -1,6 +1,7 @@
 """Training loggers chosen by the ``logger`` config group, and pictures sent to them.
 
-``logger.type`` picks one of Lightning's loggers, each writing under the task's output_dir:
+``logger.name`` picks a registered ``logger`` (the built-ins below are Lightning's loggers,
+each writing under the task's output_dir; a plugin may register more):
 
 - ``csv`` (default): ``CSVLogger``, ``output_dir/logs/version_N/metrics.csv``; no extra
   dependency; takes no images.
@@ -12,7 +13,8 @@
   ``logger.tracking_uri`` (null: ``output_dir/mlruns``, a local file store).
 - ``none``: no logger.
 
-The other keys of the ``logger`` config are the logger's own arguments.
+The other keys of the ``logger`` config are the logger's own arguments. A ``logger`` factory
+takes ``save_dir`` (the task's output_dir) and returns a Lightning ``Logger``, or None.
 """
 
 from __future__ import annotations
@@ -23,7 +25,15 @@ from typing import Any
 
 import numpy as np
 
-LOGGER_TYPES = ("csv", "tensorboard", "wandb", "mlflow", "none")
+from revlight.registry import Contract, instance_of
+
+#: The contract of the ``logger`` kind, checked on every logger the registry builds.
+CONTRACT = Contract(
+    "logger(save_dir: the task's output_dir, **options) -> a Lightning Logger writing under"
+    " save_dir, or None for no logger.",
+    lambda obj: obj is None or instance_of("lightning.pytorch.loggers:Logger")(obj),
+    "a lightning.pytorch.loggers.Logger or None",
+)
 #: The package each logger needs, and the extra that installs it.
 _NEEDS = {"tensorboard": ("tensorboard", "tensorboard"), "wandb": ("wandb", "wandb"),
           "mlflow": ("mlflow", "mlflow")}
@@ -42,39 +52,62 @@ def require_package(module: str, extra: str, what: str) -> None:
 
 
 def build_logger(logger_cfg: Any, output_dir: str) -> Any:
-    """A Lightning logger for ``logger.type`` writing under ``output_dir``, or False.
+    """The Lightning logger the ``logger`` config names (a registered ``logger``), writing
+    under ``output_dir``, or False for none.
 
     Raises:
-        ValueError: an unknown type, naming the known ones.
+        RegistryError: an unknown name, listing the registered ones.
         MissingPackageError: the logger's package is not installed, with the install line.
     """
-    options = dict(logger_cfg) if logger_cfg is not None else {"type": "none"}
-    kind = options.pop("type", "none")
-    if kind not in LOGGER_TYPES:
-        raise ValueError(f"unknown logger type '{kind}'; known: {', '.join(LOGGER_TYPES)}")
-    if kind == "none":
-        return False
-    if kind in _NEEDS:
-        module, extra = _NEEDS[kind]
-        require_package(module, extra, f"logger={kind}")
+    from revlight.registry import build
+
+    options = dict(logger_cfg) if logger_cfg is not None else {"name": "none"}
+    name = options.pop("name", None) or options.pop("type", "none")  # type: the older key
     options = {k: v for k, v in options.items() if v is not None}
-    if kind == "csv":
-        from lightning.pytorch.loggers import CSVLogger
+    return build("logger", name, save_dir=output_dir, **options) or False
 
-        return CSVLogger(save_dir=output_dir, name="logs", **options)
-    if kind == "tensorboard":
-        from lightning.pytorch.loggers import TensorBoardLogger
 
-        return TensorBoardLogger(save_dir=output_dir, name="logs", default_hp_metric=False,
-                                 **options)
-    if kind == "wandb":
-        from lightning.pytorch.loggers import WandbLogger
+def _needs(name: str) -> None:
+    module, extra = _NEEDS[name]
+    require_package(module, extra, f"logger={name}")
 
-        return WandbLogger(save_dir=output_dir, **options)
+
+def csv(save_dir: str, **options: Any) -> Any:
+    """``CSVLogger``: ``<save_dir>/logs/version_N/metrics.csv``; takes no images."""
+    from lightning.pytorch.loggers import CSVLogger
+
+    return CSVLogger(save_dir=save_dir, name="logs", **options)
+
+
+def tensorboard(save_dir: str, **options: Any) -> Any:
+    """``TensorBoardLogger``: event files under ``<save_dir>/logs``."""
+    _needs("tensorboard")
+    from lightning.pytorch.loggers import TensorBoardLogger
+
+    return TensorBoardLogger(save_dir=save_dir, name="logs", default_hp_metric=False,
+                             **options)
+
+
+def wandb(save_dir: str, run_name: str | None = None, **options: Any) -> Any:
+    """``WandbLogger`` with its files under ``save_dir``; ``run_name`` is its ``name``."""
+    _needs("wandb")
+    from lightning.pytorch.loggers import WandbLogger
+
+    return WandbLogger(save_dir=save_dir, name=run_name, **options)
+
+
+def mlflow(save_dir: str, tracking_uri: str | None = None, **options: Any) -> Any:
+    """``MLFlowLogger``, tracking to ``tracking_uri`` (None: ``<save_dir>/mlruns``)."""
+    _needs("mlflow")
     from lightning.pytorch.loggers import MLFlowLogger
 
-    options.setdefault("tracking_uri", (Path(output_dir).resolve() / "mlruns").as_uri())
-    return MLFlowLogger(**options)
+    return MLFlowLogger(
+        tracking_uri=tracking_uri or (Path(save_dir).resolve() / "mlruns").as_uri(), **options)
+
+
+def none(save_dir: str) -> None:
+    """No logger."""
+    return None
 
 
 def log_image(logger: Any, tag: str, image: np.ndarray, step: int) -> bool:

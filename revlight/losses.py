@@ -14,6 +14,15 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor
 
+from revlight.registry import Contract
+
+#: The contract of the ``loss`` kind, checked on every loss the registry builds.
+CONTRACT = Contract(
+    "loss(outputs: list of B x 1 x H x W, target B x 1 x H x W, batch) -> scalar tensor.",
+    callable,
+    "a callable",
+)
+
 __all__ = ["PhotoLoss", "ProxyLoss", "berhu", "edge_aware_smoothness", "edge_aware_smoothness_raw",
            "photometric", "reconstruction_error", "ssim", "sample_along_rows", "weighted_smooth_l1"]
 

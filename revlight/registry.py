@@ -6,8 +6,10 @@ only when built, so importing revlight never imports every model. Plugins regist
 :func:`register` while :mod:`revlight.plugins` loads them; that loader installs itself here
 (:func:`install_loader`), so this module imports nothing of it.
 
-The contract of every kind (what a component receives and returns) is written in
-:data:`CONTRACTS` and checked by :meth:`Registry.build` on the object it built.
+The contract of every kind (what a component receives and returns, with shapes) is a
+:class:`Contract` written beside that kind (``revlight.matching.base.CONTRACT``, ...; where,
+:data:`revlight.builtins.CONTRACTS` says), imported when the kind's first component is built,
+and checked by :meth:`Registry.build` on the object it built.
 """
 
 from __future__ import annotations
@@ -100,7 +102,7 @@ class Contract:
     expected: str = ""
 
 
-def _is_instance_of(path: str) -> Callable[[Any], bool]:
+def instance_of(path: str) -> Callable[[Any], bool]:
     """A check ``isinstance(obj, <class at path>)`` that imports the class only when used."""
 
     def check(obj: Any) -> bool:
@@ -110,62 +112,24 @@ def _is_instance_of(path: str) -> Callable[[Any], bool]:
     return check
 
 
-CONTRACTS: dict[str, Contract] = {
-    "matcher": Contract(
-        "A revlight.Matcher built with max_disp. cost_volume(left, right) -> B x (max_disp+1)"
-        " x H x W (lower = better, candidate d compares left x with right x - d, impossible ="
-        " +inf); matcher(left, right) -> revlight.Matching(disparity, disparity_right, cost)."
-        " Images B x 3 x H x W float32 in [0, 1]; disparities B x 1 x H x W, 0 = invalid.",
-        _is_instance_of("revlight.matching.base:Matcher"),
-        "a revlight.Matcher",
-    ),
-    "filter": Contract(
-        "filter(matching, left, right, matcher) -> bool mask B x 1 x H x W (True = keep).",
-        callable,
-        "a callable",
-    ),
-    "completion": Contract(
-        "nn.Module; forward(image B x 3 x H x W, sparse B x 1 x H x W with 0 = no point) ->"
-        " list of dense disparities B x 1 x H x W, coarse to fine.",
-        _is_instance_of("torch.nn:Module"),
-        "a torch.nn.Module",
-    ),
-    "consensus": Contract(
-        "consensus(model, image 1 x 3 x H x W, proxy 1 x 1 x H x W) -> (proxy, variance), each"
-        " 1 x 1 x H x W: the distilled proxy (0 = invalid) and the per-pixel variance of the"
-        " model's inferences; model(image, sparse) -> list of disparities, finest last.",
-        callable,
-        "a callable",
-    ),
-    "backbone": Contract(
-        "nn.Module; forward(left, right) -> list of disparities B x 1 x H x W at full"
-        " resolution, coarse to fine in training mode, the finest alone in eval mode.",
-        _is_instance_of("torch.nn:Module"),
-        "a torch.nn.Module",
-    ),
-    "proxy": Contract(
-        "A proxy source: proxy(batch) -> sparse or dense disparity B x 1 x H x W, 0 = invalid.",
-        callable,
-        "a callable",
-    ),
-    "dataset": Contract(
-        "A torch.utils.data.Dataset of samples in the batch contract (left, right, gt, ...).",
-        _is_instance_of("torch.utils.data:Dataset"),
-        "a torch.utils.data.Dataset",
-    ),
-    "loss": Contract(
-        "loss(outputs: list of B x 1 x H x W, target B x 1 x H x W, batch) -> scalar tensor.",
-        callable,
-        "a callable",
-    ),
-    "task": Contract(
-        "task(cfg: DictConfig) -> None or a dict of results; run by `python -m revlight task=NAME`.",
-        callable,
-        "a callable",
-    ),
-}
+def _kinds() -> dict[str, str]:
+    from revlight.builtins import CONTRACTS
 
-KINDS: tuple[str, ...] = tuple(CONTRACTS)
+    return CONTRACTS
+
+
+#: The kinds of component, each with a registry, in the order ``task=list`` shows them.
+KINDS: tuple[str, ...] = tuple(_kinds())
+
+
+def load_contract(target: Contract | str | None) -> Contract:
+    """A :class:`Contract`, or the one at ``"module:Attr"`` (imported now), or an empty one."""
+    if target is None:
+        return Contract("")
+    if isinstance(target, Contract):
+        return target
+    module_name, _, attr = target.partition(":")
+    return getattr(importlib.import_module(module_name), attr)
 
 
 @functools.cache
@@ -198,7 +162,9 @@ class Registry:
 
     Args:
         kind: the kind of component this registry holds (``"matcher"``, ...).
-        contract: what its components receive and return; ``build`` checks results with it.
+        contract: what its components receive and return (a :class:`Contract`, or where one
+            is, ``"module:Attr"``, imported on the first build; default: the kind's own, from
+            :data:`revlight.builtins.CONTRACTS`); ``build`` checks results with it.
         builtins: ``{name: "module:Attr"}`` listed now, imported when first built.
         hook: called with no argument before any lookup (the plugin loader uses it).
     """
@@ -206,12 +172,12 @@ class Registry:
     def __init__(
         self,
         kind: str,
-        contract: Contract | None = None,
+        contract: Contract | str | None = None,
         builtins: dict[str, str] | None = None,
         hook: Callable[[], None] | None = None,
     ) -> None:
         self.kind = kind
-        self.contract = contract or CONTRACTS.get(kind) or Contract("")
+        self._contract = contract if contract is not None else _kinds().get(kind)
         self._entries: dict[str, Entry] = {}
         self._hook = hook
         for name, target in (builtins or {}).items():
@@ -219,6 +185,13 @@ class Registry:
 
     def __repr__(self) -> str:
         return f"Registry({self.kind!r}, {len(self._entries)} entries)"
+
+    @property
+    def contract(self) -> Contract:
+        """What this kind's components receive and return (imported on first use)."""
+        if not isinstance(self._contract, Contract):
+            self._contract = load_contract(self._contract)
+        return self._contract
 
     def __contains__(self, name: str) -> bool:
         self._before_lookup()
@@ -438,7 +411,7 @@ def _make_registries() -> dict[str, Registry]:
     from revlight.builtins import BUILTINS
 
     return {
-        kind: Registry(kind, CONTRACTS[kind], BUILTINS.get(kind, {}), hook=_autoload)
+        kind: Registry(kind, None, BUILTINS.get(kind, {}), hook=_autoload)
         for kind in KINDS
     }
 

@@ -15,7 +15,8 @@ import revlight
 from revlight.app import run
 from revlight.callbacks import build_callbacks
 from revlight.data.io import DataError
-from revlight.loggers import LOGGER_TYPES, MissingPackageError, build_logger
+from revlight.loggers import MissingPackageError, build_logger
+from revlight.registry import RegistryError
 from revlight.optim import build_optimizer, build_scheduler
 
 SMALL = ["backbone=stereodepth", "backbone.max_disp=48"]
@@ -74,13 +75,20 @@ def test_a_missing_logger_package_names_the_install_line(kind, monkeypatch):
     monkeypatch.setattr(importlib.util, "find_spec",
                         lambda name, *a: None if name == kind else real(name, *a))
     with pytest.raises(MissingPackageError, match=rf"pip install 'revlight\[{kind}\]'"):
-        build_logger({"type": kind}, ".")
+        build_logger({"name": kind}, ".")
 
 
-def test_unknown_logger_type_lists_the_known_ones():
-    with pytest.raises(ValueError, match="unknown logger type 'neptune'; known: " +
-                       ", ".join(LOGGER_TYPES)):
-        build_logger({"type": "neptune"}, ".")
+def test_unknown_logger_lists_the_registered_ones():
+    with pytest.raises(RegistryError, match="no logger 'neptune'; registered: csv, mlflow, none, "
+                       "tensorboard, wandb"):
+        build_logger({"name": "neptune"}, ".")
+
+
+def test_the_older_type_key_still_chooses_the_logger(tmp_path):
+    from lightning.pytorch.loggers import CSVLogger
+
+    assert isinstance(build_logger({"type": "csv"}, str(tmp_path)), CSVLogger)
+    assert build_logger({"type": "none"}, str(tmp_path)) is False
 
 
 def test_a_missing_logger_package_is_one_line_on_the_command_line(tmp_path):

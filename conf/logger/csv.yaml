@@ -1,2 +1,2 @@
 # Metrics to output_dir/logs/ as CSV (no extra dependency).
-type: csv  # lightning CSVLogger
+name: csv  # lightning CSVLogger

@@ -1,2 +1,2 @@
 # No training logger.
-type: none  # nothing is logged
+name: none  # nothing is logged

@@ -1,3 +1,3 @@
 # TensorBoard event files under output_dir/logs (pip install 'revlight[tensorboard]').
-type: tensorboard  # lightning TensorBoardLogger; view with: tensorboard --logdir OUTPUT_DIR/logs
+name: tensorboard  # lightning TensorBoardLogger; view with: tensorboard --logdir OUTPUT_DIR/logs
 version: null      # run subfolder (null: version_0, version_1, ...)

@@ -18,3 +18,13 @@ output, for the training module.
 (``revlight.load_backbone``); :mod:`.export` writes TorchScript and ONNX.
 Nothing is imported here, so that listing components stays fast.
 """
+
+from revlight.registry import Contract, instance_of
+
+#: The contract of the ``backbone`` kind, checked on every network the registry builds.
+CONTRACT = Contract(
+    "nn.Module; forward(left, right) -> list of disparities B x 1 x H x W at full"
+    " resolution, coarse to fine in training mode, the finest alone in eval mode.",
+    instance_of("torch.nn:Module"),
+    "a torch.nn.Module",
+)

@@ -14,7 +14,17 @@ from collections.abc import Callable
 import torch
 from torch import Tensor
 
-from revlight.registry import ContractError
+from revlight.registry import Contract, ContractError, instance_of
+
+#: The contract of the ``matcher`` kind, checked on every matcher the registry builds.
+CONTRACT = Contract(
+    "A revlight.Matcher built with max_disp. cost_volume(left, right) -> B x (max_disp+1)"
+    " x H x W (lower = better, candidate d compares left x with right x - d, impossible ="
+    " +inf); matcher(left, right) -> revlight.Matching(disparity, disparity_right, cost)."
+    " Images B x 3 x H x W float32 in [0, 1]; disparities B x 1 x H x W, 0 = invalid.",
+    instance_of("revlight.matching.base:Matcher"),
+    "a revlight.Matcher",
+)
 
 #: Elements of one chunk of temporaries in :func:`winner_take_all` (64 MiB of float32).
 CHUNK_ELEMENTS = 1 << 24

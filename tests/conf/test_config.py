@@ -51,7 +51,7 @@ def test_option_composes_and_names_a_component(group, option, tmp_path):
     node = OmegaConf.select(cfg, group.replace("/", "."))
     assert node is not None
     OmegaConf.to_container(cfg, resolve=True)  # every interpolation resolves
-    if group in KINDS:
+    if group in KINDS and group != "logger":  # a logger is built for a run's folder
         params = OmegaConf.to_container(node, resolve=True)
         name = params.pop("name")
         assert name in revlight.available(group)
@@ -71,8 +71,9 @@ def test_option_composes_and_names_a_component(group, option, tmp_path):
 
         from revlight.loggers import MissingPackageError
 
-        if node.type in ("wandb", "mlflow") and importlib.util.find_spec(node.type) is None:
-            with pytest.raises(MissingPackageError, match=f"revlight\\[{node.type}\\]"):
+        assert node.name in revlight.available("logger")
+        if node.name in ("wandb", "mlflow") and importlib.util.find_spec(node.name) is None:
+            with pytest.raises(MissingPackageError, match=f"revlight\\[{node.name}\\]"):
                 build_logger(node, str(tmp_path))
         else:
             build_logger(node, str(tmp_path))
@@ -111,9 +112,9 @@ def test_default_config_runs_list(tmp_path):
     assert cfg.seed == 0 and cfg.output_dir == str(tmp_path)
 
 
-def test_unknown_logger_type_is_named():
-    with pytest.raises(ValueError, match="unknown logger type 'comet'; known: csv, tensorboard"):
-        build_logger({"type": "comet"}, ".")
+def test_unknown_logger_is_named():
+    with pytest.raises(revlight.RegistryError, match="no logger 'comet'; registered: csv, mlflow"):
+        build_logger({"name": "comet"}, ".")
 
 
 def test_every_package_is_listed_in_pyproject():
