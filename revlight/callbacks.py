@@ -116,7 +116,6 @@ def build_callbacks(cfg: Any, out: Path, checkpoint_every: int | None, validates
         has_logger: whether the Trainer has a logger (the learning-rate monitor needs one).
         viz_every: steps between sample sheets (0: none).
     """
-    from hydra.utils import instantiate
     from lightning.pytorch.callbacks import EarlyStopping, LearningRateMonitor
     from omegaconf import DictConfig, OmegaConf
 
@@ -152,12 +151,23 @@ def build_callbacks(cfg: Any, out: Path, checkpoint_every: int | None, validates
     if viz_every and has_logger:
         callbacks.append(SampleSheets(viz_every))
     for name, spec in (cfg.get("extra") or {}).items():
-        if not isinstance(spec, dict) or "_target_" not in spec:
-            raise ValueError(f"callbacks.extra.{name} needs a _target_ (a callback class), "
-                             f"got {spec!r}")
-        callback = instantiate(spec, _convert_="all")
-        if not isinstance(callback, Callback):
-            raise ValueError(f"callbacks.extra.{name}: {spec['_target_']} is not a Lightning "
-                             "Callback")
-        callbacks.append(callback)
+        callbacks.append(callback_from_spec(spec, f"callbacks.extra.{name}"))
     return callbacks
+
+
+def callback_from_spec(spec: Any, where: str, hint: str = "") -> Any:
+    """The Lightning callback a ``{_target_: a.Class, **arguments}`` spec names, built by
+    Hydra's ``instantiate``.
+
+    Raises:
+        ValueError: the spec has no ``_target_``, or names something that is not a Callback
+            (the message names ``where`` the spec was given, and ``hint``).
+    """
+    from hydra.utils import instantiate
+
+    if not isinstance(spec, dict) or "_target_" not in spec:
+        raise ValueError(f"{where} needs a _target_ (a callback class), got {spec!r}{hint}")
+    callback = instantiate(spec, _convert_="all")
+    if not isinstance(callback, Callback):
+        raise ValueError(f"{where}: {spec['_target_']} is not a Lightning Callback")
+    return callback

@@ -37,9 +37,8 @@ def build_trainer(cfg: Any, out: Path, checkpoint_every: int | None = None,
         ValueError: a ``trainer.callbacks`` entry that is not a ``{_target_: ...}`` callback.
     """
     import lightning as L
-    from hydra.utils import instantiate
 
-    from revlight.callbacks import build_callbacks
+    from revlight.callbacks import build_callbacks, callback_from_spec
     from revlight.loggers import build_logger
 
     params = trainer_arguments(cfg) | overrides
@@ -49,11 +48,9 @@ def build_trainer(cfg: Any, out: Path, checkpoint_every: int | None = None,
     callbacks = build_callbacks(cfg.get("callbacks") if checkpoint_every is not None else None,
                                 out, checkpoint_every, validates, has_logger=bool(built),
                                 viz_every=int(task.get("viz_every") or 0))
-    for spec in extra:
-        if not isinstance(spec, dict) or "_target_" not in spec:
-            raise ValueError(f"trainer.callbacks entries need a _target_, got {spec!r}; or use "
-                             "+callbacks.extra.NAME={_target_: ...}")
-        callbacks.append(instantiate(spec, _convert_="all"))
+    for i, spec in enumerate(extra):
+        callbacks.append(callback_from_spec(spec, f"trainer.callbacks[{i}]",
+                                            "; or use +callbacks.extra.NAME={_target_: ...}"))
     params.setdefault("enable_checkpointing", checkpoint_every is not None)
     params.setdefault("enable_model_summary", False)
     from lightning.pytorch.plugins.io import CheckpointIO
