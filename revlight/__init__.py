@@ -51,6 +51,7 @@ __all__ = [
     "register",
     "registry",
     "build_cost_volume",
+    "check_pair",
     "winner_take_all",
 ]
 
@@ -60,6 +61,7 @@ _LAZY = {
     "Matching": "revlight.matching.base",
     "winner_take_all": "revlight.matching.base",
     "build_cost_volume": "revlight.matching.base",
+    "check_pair": "revlight.matching.base",
     "compose": "revlight.app",
     "load_backbone": "revlight.backbones.loading",
 }

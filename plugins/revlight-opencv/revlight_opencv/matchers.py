@@ -15,7 +15,6 @@ import torch
 from torch import Tensor
 
 import revlight
-from revlight.matching.base import check_pair
 
 _SGBM_MODES = {
     "sgbm": cv2.STEREO_SGBM_MODE_SGBM,
@@ -62,7 +61,7 @@ class _OpenCVMatcher(revlight.Matcher):
 
     def __call__(self, left: Tensor, right: Tensor) -> revlight.Matching:
         """Match a pair B x 3 x H x W in [0, 1]; returns both views' disparities, no cost."""
-        check_pair(left, right)
+        revlight.check_pair(left, right)
         width = left.shape[-1]
         if width <= self.num_disparities:
             raise ValueError(

@@ -1,4 +1,8 @@
-"""The revlight-opencv plugin: StereoSGBM and StereoBM through the matcher contract."""
+"""The revlight-opencv plugin: StereoSGBM and StereoBM through the matcher contract.
+
+The plugin's own tests: they use only revlight's public API and its test kit,
+:mod:`revlight.testing`, as a third-party plugin's tests would.
+"""
 
 from __future__ import annotations
 
@@ -7,6 +11,33 @@ import torch
 import torch.nn.functional as F
 
 import revlight
+from revlight.testing import MATCHER_MIN_ACCURACY, check_matcher, stereo_pair  # noqa: F401
+
+NAMES = ["opencv_sgbm", "opencv_bm"]
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_honours_the_matcher_contract(name):
+    report = check_matcher(name)  # max_disp 24 on the kit's 2 x 3 x 64 x 128 scenes
+    assert min(report["accuracy"], report["accuracy_right"]) > MATCHER_MIN_ACCURACY + 0.15
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_is_registered_by_the_plugin(name):
+    entry = revlight.describe("matcher", name)
+    assert entry.provider == "revlight-opencv" and entry.module == "revlight_opencv.matchers"
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_filters_use_its_views_or_say_what_they_lack(name, stereo_pair):
+    matcher = revlight.build("matcher", name, max_disp=stereo_pair.max_disp)
+    left, right = stereo_pair.left, stereo_pair.right
+    matching = matcher(left, right)
+    mask = revlight.build("filter", "lrc")(matching, left, right, matcher)  # both views
+    assert mask.dtype == torch.bool and mask.shape == matching.disparity.shape
+    assert 0.1 < mask[stereo_pair.noc].float().mean() < 1
+    with pytest.raises(ValueError, match="needs a cost volume; OpenCV.* gives none"):
+        revlight.build("filter", "wild")(matching, left, right, matcher)
 
 
 def textured_pair(shift: int, height: int = 64, width: int = 160, seed: int = 0):
@@ -16,7 +47,7 @@ def textured_pair(shift: int, height: int = 64, width: int = 160, seed: int = 0)
     return texture[..., :width], texture[..., shift:shift + width]
 
 
-@pytest.mark.parametrize("name", ["opencv_sgbm", "opencv_bm"])
+@pytest.mark.parametrize("name", NAMES)
 def test_both_views_recover_the_shift(name):
     shift, max_disp = 7, 32
     left, right = textured_pair(shift)
