@@ -26,6 +26,9 @@ def test_wheels_ship_configs(tmp_path):
     assert "revlight = revlight.app:main" in zipfile.ZipFile(core).read(entry_points).decode()
     plugin_names = set(zipfile.ZipFile(plugin).namelist())
     assert "revlight_opencv/conf/matcher/opencv_sgbm.yaml" in plugin_names
+    # The kit ships with the core; the plugin's own tests stay in its source tree.
+    assert "revlight/testing.py" in core_names
+    assert not [n for n in plugin_names | core_names if n.startswith("tests/") or "/tests/" in n]
 
     # Installed from the wheels alone, the app finds its configs and the plugin's.
     site = tmp_path / "site"

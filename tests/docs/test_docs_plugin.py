@@ -56,3 +56,19 @@ def test_example_is_listed_and_its_config_selectable(installed_example, tmp_path
                       "job"], installed_example, tmp_path)
     assert cfg.returncode == 0, cfg.stderr
     assert "name: sad" in cfg.stdout and "window: 5" in cfg.stdout
+
+
+def test_example_tests_pass_with_the_kit(installed_example, tmp_path):
+    """The page's tests/ of the example package run, with revlight.testing as a pytest plugin."""
+    tests = {name: body for _, name, body in doc_blocks()
+             if name and name.startswith("revlight-sad/tests/")}
+    assert set(tests) >= {"revlight-sad/tests/conftest.py", "revlight-sad/tests/test_sad.py"}
+    for name, body in tests.items():
+        (tmp_path / name).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / name).write_text(body)
+    (tmp_path / "pytest.ini").write_text("[pytest]\n")  # no ini file of the outer run
+    result = run_python(["-m", "pytest", "-q", "-p", "no:cacheprovider", "-c",
+                         str(tmp_path / "pytest.ini"), "--rootdir", str(tmp_path),
+                         "revlight-sad/tests"], installed_example, tmp_path)
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert "6 passed" in result.stdout, result.stdout
