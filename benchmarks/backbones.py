@@ -10,7 +10,7 @@ its own:
 
 Each is run once to warm up, then timed (the mean of ``--repeats`` runs). Memory is the growth
 of the process's peak resident set (``ru_maxrss``) over its value once the network is built
-and the inputs made, or ``torch.cuda.max_memory_allocated`` on CUDA.
+and the inputs made, or of ``torch.cuda.max_memory_allocated`` on CUDA.
 
     python benchmarks/backbones.py                                  # all four, on the CPU
     python benchmarks/backbones.py --backbones stereodepth iresnet --device cuda
@@ -18,23 +18,32 @@ and the inputs made, or ``torch.cuda.max_memory_allocated`` on CUDA.
 
 from __future__ import annotations
 
-import argparse
-import json
-import resource
-import subprocess
 import sys
-import time
+
+from _common import (PeakMemory, answer_child, apply_smoke, benchmark_parser, markdown_table,
+                     run_children, time_calls)
 
 BACKBONES = ("stereodepth", "iresnet", "gwcnet", "psmnet")
 
 
-def _peak_rss_mb() -> float:
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # KiB on Linux
-
-
 def measure(name: str, mode: str, device: str, size: tuple[int, int], batch: int,
             max_disp: int, repeats: int) -> dict:
-    """One backbone, one mode, in this process: seconds per run and peak memory growth."""
+    """One backbone, one mode, in this process: seconds per run and peak memory growth.
+
+    Args:
+        name: the registered backbone.
+        mode: ``eval`` (forward, ``torch.no_grad``) or ``train`` (forward, loss, backward and
+            an Adam step).
+        device: where it runs.
+        size: the inputs' height and width.
+        batch: the inputs' batch size.
+        max_disp: the network's largest disparity.
+        repeats: timed runs after the warm-up.
+
+    Returns:
+        ``params`` (the network's parameters), ``seconds`` (a run) and ``memory_mb`` (the
+        peak's growth, see :class:`PeakMemory`).
+    """
     import torch
     import torch.nn.functional as F
 
@@ -50,7 +59,7 @@ def measure(name: str, mode: str, device: str, size: tuple[int, int], batch: int
     proxy[torch.rand_like(proxy) < 0.2] = 0  # some invalid pixels, as in real proxies
     valid = proxy > 0
     optimizer = torch.optim.Adam(net.parameters(), lr=1e-4, betas=(0.9, 0.999))
-    cuda = device.startswith("cuda")
+    cuda = torch.device(device).type == "cuda"
 
     def run() -> None:
         if mode == "eval":
@@ -68,23 +77,14 @@ def measure(name: str, mode: str, device: str, size: tuple[int, int], batch: int
         if cuda:
             torch.cuda.synchronize()
 
-    if cuda:
-        torch.cuda.synchronize()
-        torch.cuda.reset_peak_memory_stats()
-        base = torch.cuda.memory_allocated() / 2**20
-    else:
-        base = _peak_rss_mb()
-    run()  # warm-up: allocator, oneDNN primitives, Adam's state
-    start = time.perf_counter()
-    for _ in range(repeats):
-        run()
-    seconds = (time.perf_counter() - start) / repeats
-    peak = torch.cuda.max_memory_allocated() / 2**20 if cuda else _peak_rss_mb()
-    return {"params": params, "seconds": seconds, "memory_mb": peak - base}
+    memory = PeakMemory(device)
+    seconds, _ = time_calls(run, repeats)  # warm-up: allocator, oneDNN primitives, Adam's state
+    return {"params": params, "seconds": seconds, "memory_mb": memory.growth_mb()}
 
 
 def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = benchmark_parser(__doc__, "all four backbones, eval at 64 x 128, train at 64 x 64, "
+                                       "max disparity 16, in one child process", children=True)
     parser.add_argument("--backbones", nargs="+", default=list(BACKBONES), choices=BACKBONES)
     parser.add_argument("--device", default="cpu", help="cpu, cuda, cuda:1, ...")
     parser.add_argument("--eval-size", nargs=2, type=int, default=(384, 1280),
@@ -94,16 +94,11 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--batch", type=int, default=2, help="training batch size")
     parser.add_argument("--max-disp", type=int, default=192)
     parser.add_argument("--repeats", type=int, default=1, help="timed runs after the warm-up")
-    parser.add_argument("--child", nargs=2, metavar=("NAME", "MODE"), help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
-
     if args.child:
-        name, mode = args.child
-        size = tuple(args.eval_size if mode == "eval" else args.train_size)
-        batch = 1 if mode == "eval" else args.batch
-        print(json.dumps(measure(name, mode, args.device, size, batch, args.max_disp,
-                                 args.repeats)))
+        answer_child(args.child, measure)
         return
+    smoke = apply_smoke(args, eval_size=(64, 128), train_size=(64, 64), max_disp=16, repeats=1)
 
     import torch
 
@@ -112,23 +107,22 @@ def main(argv: list[str] | None = None) -> None:
     eh, ew = args.eval_size
     th, tw = args.train_size
     memory = "peak CUDA memory" if args.device.startswith("cuda") else "peak RSS growth"
-    print(f"| backbone | parameters (M) | eval {eh} x {ew}, B=1 (s) | {memory}, eval (MB) "
-          f"| train step {th} x {tw}, B={args.batch} (s) | {memory}, train (MB) |")
-    print("|:--|--:|--:|--:|--:|--:|")
+    columns = ("backbone", "parameters (M)", f"eval {eh} x {ew}, B=1 (s)", f"{memory}, eval (MB)",
+               f"train step {th} x {tw}, B={args.batch} (s)", f"{memory}, train (MB)")
+    jobs = [{"name": name, "mode": mode, "device": args.device,
+             "size": list(args.eval_size if mode == "eval" else args.train_size),
+             "batch": 1 if mode == "eval" else args.batch, "max_disp": args.max_disp,
+             "repeats": args.repeats}
+            for name in args.backbones for mode in ("eval", "train")]
+    results = run_children(__file__, jobs, together=smoke)
+    rows = []
     for name in args.backbones:
-        results = {}
-        for mode in ("eval", "train"):
-            command = [sys.executable, __file__, "--child", name, mode, "--device", args.device,
-                       "--eval-size", str(eh), str(ew), "--train-size", str(th), str(tw),
-                       "--batch", str(args.batch), "--max-disp", str(args.max_disp),
-                       "--repeats", str(args.repeats)]
-            done = subprocess.run(command, capture_output=True, text=True)
-            if done.returncode != 0:
-                raise SystemExit(f"{name} {mode} failed:\n{done.stderr}")
-            results[mode] = json.loads(done.stdout.strip().splitlines()[-1])
-        e, t = results["eval"], results["train"]
-        print(f"| {name} | {e['params'] / 1e6:.2f} | {e['seconds']:.2f} | {e['memory_mb']:.0f} "
-              f"| {t['seconds']:.2f} | {t['memory_mb']:.0f} |", flush=True)
+        e, t = next(results), next(results)
+        rows.append((name, f"{e['params'] / 1e6:.2f}", f"{e['seconds']:.2f}",
+                     f"{e['memory_mb']:.0f}", f"{t['seconds']:.2f}", f"{t['memory_mb']:.0f}"))
+        print(f"{name}: eval {e['seconds']:.2f} s, train {t['seconds']:.2f} s", file=sys.stderr,
+              flush=True)
+    print(markdown_table(columns, rows, "lrrrrr"))
 
 
 if __name__ == "__main__":

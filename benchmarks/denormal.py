@@ -18,65 +18,62 @@ it). Prints one row per mode with the share of the gradient values that are deno
 
 from __future__ import annotations
 
-import argparse
-import subprocess
-import sys
 import time
-from pathlib import Path
+
+from _common import (answer_child, apply_smoke, benchmark_parser, markdown_table, require,
+                     run_children, set_threads, smoke_data, smoke_proxies, smoke_stereo,
+                     synth_dataset)
+
+MODES = ("kept", "flushed")
 
 
-def main() -> None:
+def measure(mode: str, ckpt: str, backbone: str | None, root: str | None, options: list[str],
+            crop: str, batch: int, steps: int, threads: int) -> dict:
+    """Forward + backward of the network with denormals ``kept`` or ``flushed``, in this
+    process (the mode is set before its first operation).
+
+    Args:
+        mode: ``kept`` or ``flushed``.
+        ckpt: a ``task=train_stereo`` checkpoint, or ``none`` (fresh weights).
+        backbone: the backbone's name (None: the checkpoint's; stereodepth for ``none``).
+        root: the synthetic dataset's folder (None: the config's).
+        options: data overrides of the synthetic dataset.
+        crop: ``height,width`` of the batch's crops.
+        batch: frames in the batch (the first ones of the training split).
+        steps: timed steps (after one untimed).
+        threads: torch's threads.
+
+    Returns:
+        ``mode``, ``seconds`` a step and ``denormal``: the share (%) of the gradient values
+        that are denormal after the last step.
+    """
     import torch
+
+    torch.set_flush_denormal(mode == "flushed")
+    set_threads(threads)
 
     import revlight
     from revlight.backbones.loading import backbone_from_checkpoint, read_checkpoint
-    from revlight.data import io
-    from revlight.data.synth import frame_id
 
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--ckpt", required=True, help="a task=train_stereo checkpoint, or none")
-    parser.add_argument("--backbone", default=None,
-                        help="backbone name (default: the checkpoint's; stereodepth for none)")
-    parser.add_argument("--root", default=None, help="the synthetic dataset's folder")
-    parser.add_argument("--crop", default="64,192", help="height,width of the batch's crops")
-    parser.add_argument("--batch", type=int, default=2)
-    parser.add_argument("--steps", type=int, default=5, help="timed steps per mode (after one)")
-    parser.add_argument("--threads", type=int, default=1)
-    parser.add_argument("--mode", choices=("kept", "flushed"), default=None,
-                        help="measure one mode in this process (default: both, one process each)")
-    args = parser.parse_args()
-    if args.mode is None:
-        print(f"{args.ckpt}: {args.batch} x {args.crop.replace(',', ' x ')} crops, "
-              f"{args.threads} thread(s)\n")
-        print("| denormals | seconds a step | denormal gradient values |")
-        print("|:--|--:|--:|")
-        for mode in ("kept", "flushed"):
-            row = subprocess.run([sys.executable, __file__, *sys.argv[1:], "--mode", mode],
-                                 check=True, capture_output=True, text=True).stdout
-            print(row.strip())
-        return
-    torch.set_flush_denormal(args.mode == "flushed")
-    torch.set_num_threads(args.threads)
-    if args.ckpt == "none":
-        net = revlight.build("backbone", args.backbone or "stereodepth", max_disp=64)
+    if ckpt == "none":
+        net = revlight.build("backbone", backbone or "stereodepth", max_disp=64)
     else:
-        checkpoint = read_checkpoint(args.ckpt)
-        backbone = dict(checkpoint["hyper_parameters"]["backbone"])
-        name = backbone.pop("name")
-        name = args.backbone or name
-        net = backbone_from_checkpoint(name, checkpoint, args.ckpt, **backbone)
+        checkpoint = read_checkpoint(ckpt)
+        settings = dict(checkpoint["hyper_parameters"]["backbone"])
+        name = settings.pop("name")
+        name = backbone or name
+        net = backbone_from_checkpoint(name, checkpoint, ckpt, **settings)
     net.train()
-    split = Path(args.root or revlight.compose([]).data.root) / "training"
-    h, w = (int(v) for v in args.crop.split(","))
+    dataset = synth_dataset("training", root=root, options=options, limit=batch)
+    h, w = (int(v) for v in crop.split(","))
 
-    def views(sub: str) -> torch.Tensor:
-        frames = [io.read_image(split / sub / f"{frame_id(i)}.png") for i in range(args.batch)]
-        return torch.stack([torch.from_numpy(f).permute(2, 0, 1)[:, :h, :w] for f in frames])
+    def views(side: str) -> torch.Tensor:
+        return torch.stack([dataset[i][side][:, :h, :w] for i in range(batch)])
 
-    left, right = views("image_2"), views("image_3")
+    left, right = views("left"), views("right")
     smallest_normal = torch.finfo(torch.float32).tiny
     times, tiny, total = [], 0, 0
-    for step in range(args.steps + 1):
+    for step in range(steps + 1):
         net.zero_grad(set_to_none=True)
         start = time.perf_counter()
         loss = sum(o.mean() for o in net(left, right))
@@ -88,7 +85,41 @@ def main() -> None:
             g = p.grad.abs()
             tiny += int(((g > 0) & (g < smallest_normal)).sum())
             total += g.numel()
-    print(f"| {args.mode} | {sum(times) / len(times):.3f} | {100 * tiny / max(total, 1):.4f}% |")
+    return {"mode": mode, "seconds": sum(times) / len(times),
+            "denormal": 100 * tiny / max(total, 1)}
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = benchmark_parser(__doc__, "a Stereodepth trained 2 steps on toy proxies, 2 steps "
+                                       "of 64 x 128 crops, both modes in one child process",
+                              children=True)
+    parser.add_argument("--ckpt", default=None, help="a task=train_stereo checkpoint, or none")
+    parser.add_argument("--backbone", default=None,
+                        help="backbone name (default: the checkpoint's; stereodepth for none)")
+    parser.add_argument("--root", default=None, help="the synthetic dataset's folder")
+    parser.add_argument("--crop", default="64,192", help="height,width of the batch's crops")
+    parser.add_argument("--batch", type=int, default=2)
+    parser.add_argument("--steps", type=int, default=5, help="timed steps per mode (after one)")
+    parser.add_argument("--threads", type=int, default=1)
+    args = parser.parse_args(argv)
+    if args.child:
+        answer_child(args.child, measure)
+        return
+    require(parser, args, "ckpt")
+    options = []
+    if apply_smoke(args, crop="64,128", steps=2, root=None):
+        options = smoke_data(args.smoke)
+        args.ckpt = str(smoke_stereo(args.smoke, smoke_proxies(args.smoke)))
+    print(f"{args.ckpt}: {args.batch} x {args.crop.replace(',', ' x ')} crops, "
+          f"{args.threads} thread(s)\n")
+    job = {"ckpt": args.ckpt, "backbone": args.backbone, "root": args.root, "options": options,
+           "crop": args.crop, "batch": args.batch, "steps": args.steps, "threads": args.threads}
+    # each mode in its own process: the mode holds for every thread only if set before the
+    # first operation
+    rows = [(r["mode"], f"{r['seconds']:.3f}", f"{r['denormal']:.4f}%")
+            for r in run_children(__file__, [{**job, "mode": m} for m in MODES],
+                                  together=False)]
+    print(markdown_table(("denormals", "seconds a step", "denormal gradient values"), rows, "lrr"))
 
 
 if __name__ == "__main__":

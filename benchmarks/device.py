@@ -27,8 +27,8 @@ it):
    ``.cuda()`` calls are made no-ops.
 
 The targets it checks: BM/W at KITTI's size at least 20x faster on one GPU than on the 2-core
-CPU (1.56 s a frame, the figure the target was set against: docs/benchmarks.md), so at most
-0.078 s; SGM/L faster than StereoSGBM on the host CPU; distillation at least 5x faster
+CPU (the CPU's seconds a frame when the target was set, ``CPU_BMW_SECONDS``, are recorded in
+docs/benchmarks.md, "Traditional proxies"); SGM/L faster than StereoSGBM on the host CPU; distillation at least 5x faster
 streamed than disk-based; each backbone at least as fast as the authors' code on the same
 card. Then, unless ``--no-tests``, ``pytest -m cuda``.
 The whole run is meant to take at most 8 minutes on one GPU.
@@ -43,11 +43,11 @@ on with batch 1.
 
     python benchmarks/device.py                                      # on a GPU
     python benchmarks/device.py --device cpu --tiny --no-tests       # on a CPU
+    python benchmarks/device.py --smoke DIR       # the same, its rows also in DIR/device.json
 """
 
 from __future__ import annotations
 
-import argparse
 import contextlib
 import importlib.util
 import json
@@ -64,10 +64,10 @@ import numpy as np
 import torch
 from torch import nn
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "benchmarks"))
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # also when imported from elsewhere
+from _common import (ROOT, PeakMemory, apply_smoke, benchmark_parser,  # noqa: E402
+                     markdown_table, time_calls)
 from backbones import BACKBONES, measure  # noqa: E402
-from backbones import _peak_rss_mb as rss_mb  # noqa: E402
 from consensus import disk_consensus  # noqa: E402
 from matching import METHODS  # noqa: E402
 
@@ -77,7 +77,9 @@ SIZES = {
     True: {"frame": (64, 128), "max_disp": 16, "n": 4, "distill": (64, 128),
            "net_width": 0.25, "eval": (64, 128), "train": (64, 128), "batch": 2},
 }
-CPU_BMW_SECONDS = 1.56  # BM/W at KITTI's size on the 2-core CPU (benchmarks/matching.py)
+#: BM/W at KITTI's size on the 2-core CPU (benchmarks/matching.py), s a frame, when the
+#: target was set (docs/benchmarks.md, "Traditional proxies").
+CPU_BMW_SECONDS = 1.56
 AUTHORS = {"psmnet": "models.psm.network:PSMNet",
            "stereodepth": "models.monodepth2.network:MonoDepth2"}
 AUTHORS_MINIMUM = {"psmnet": 256}  # their spatial pyramid pools fixed 64 x 64 windows at 1/4
@@ -85,23 +87,10 @@ AUTHORS_MINIMUM = {"psmnet": 256}  # their spatial pyramid pools fixed 64 x 64 w
 
 def timed(fn, device: torch.device, repeats: int):
     """Seconds per call of ``fn()`` after one warm-up call, peak memory growth (MB), output."""
-    cuda = device.type == "cuda"
-    sync = torch.cuda.synchronize if cuda else (lambda: None)
-    if cuda:
-        sync()
-        torch.cuda.reset_peak_memory_stats()
-        base = torch.cuda.memory_allocated() / 2**20
-    else:
-        base = rss_mb()
-    out = fn()
-    sync()
-    start = time.perf_counter()
-    for _ in range(repeats):
-        out = fn()
-    sync()
-    seconds = (time.perf_counter() - start) / repeats
-    peak = torch.cuda.max_memory_allocated() / 2**20 if cuda else rss_mb()
-    return seconds, max(peak - base, 0.0), out
+    memory = PeakMemory(device)
+    sync = torch.cuda.synchronize if device.type == "cuda" else None
+    seconds, out = time_calls(fn, repeats, sync)
+    return seconds, memory.growth_mb(), out
 
 
 def d1_noc(disparity: torch.Tensor, frame: dict) -> float:
@@ -152,8 +141,10 @@ def matching_rows(size: dict, device: torch.device, repeats: int, log) -> list[d
     return rows
 
 
-def distill_rows(size: dict, device: torch.device, repeats: int, log) -> list[dict]:
-    """Row 4: the consensus of N inferences, streamed and disk-based."""
+def distill_rows(size: dict, device: torch.device, repeats: int, log,
+                 scratch: Path | None = None) -> list[dict]:
+    """Row 4: the consensus of N inferences, streamed and disk-based (its PNGs in a temporary
+    folder in ``scratch``; None: the system's)."""
     import revlight
     from revlight.consensus import Consensus
     from revlight.data.synth import render_frame
@@ -170,7 +161,7 @@ def distill_rows(size: dict, device: torch.device, repeats: int, log) -> list[di
     log("distill streamed")
     streamed = timed(lambda: consensus(net, image, proxy), device, repeats)
     log("distill disk-based")
-    with tempfile.TemporaryDirectory() as tmp:
+    with tempfile.TemporaryDirectory(dir=scratch) as tmp:
         disk = timed(lambda: disk_consensus(net, consensus, image, proxy, Path(tmp)), device,
                      repeats)
     return [{"name": "distill streamed", "device": str(device), "size": where,
@@ -326,11 +317,11 @@ def checks(rows: list[dict], tiny: bool) -> None:
 
 
 def table(rows: list[dict]) -> str:
-    lines = ["| row | device | size | s | peak MB | result | target met |",
-             "|:--|:--|:--|--:|--:|:--|:--|"]
-    lines += [f"| {r['name']} | {r['device']} | {r['size']} | {r['seconds']:.4f} | "
-              f"{r['peak_mb']:.0f} | {r['result']} | {r['target']} |" for r in rows]
-    return "\n".join(lines)
+    """The markdown table of every row."""
+    return markdown_table(
+        ("row", "device", "size", "s", "peak MB", "result", "target met"),
+        [(r["name"], r["device"], r["size"], f"{r['seconds']:.4f}", f"{r['peak_mb']:.0f}",
+          r["result"], r["target"]) for r in rows], "lllrrll")
 
 
 def cuda_tests() -> str:
@@ -342,7 +333,7 @@ def cuda_tests() -> str:
 
 
 def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = benchmark_parser(__doc__, "--device cpu --tiny --no-tests --out DIR/device.json")
     parser.add_argument("--device", default="cuda", help="cuda, cuda:1, ... or cpu")
     parser.add_argument("--tiny", action="store_true", help="toy sizes (for the CPU)")
     parser.add_argument("--repeats", type=int, help="timed runs after the warm-up "
@@ -351,6 +342,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--no-tests", action="store_true", help="skip pytest -m cuda")
     parser.add_argument("--out", type=Path, help="also write the rows as JSON there")
     args = parser.parse_args(argv)
+    if apply_smoke(args, device="cpu", tiny=True, no_tests=True):
+        args.out = args.smoke / "device.json"
     device = torch.device(args.device)
     if device.type == "cuda" and not torch.cuda.is_available():
         raise SystemExit("no CUDA device; use --device cpu --tiny for the CPU path")
@@ -363,7 +356,7 @@ def main(argv: list[str] | None = None) -> None:
     size = SIZES[args.tiny]
     args.repeats = args.repeats or (1 if args.tiny else 3)
     rows = matching_rows(size, device, args.repeats, log)
-    rows += distill_rows(size, device, args.repeats, log)
+    rows += distill_rows(size, device, args.repeats, log, args.smoke)
     rows += backbone_rows(size, device, args.repeats, args.authors, log)
     checks(rows, args.tiny)
     name = torch.cuda.get_device_name(device) if device.type == "cuda" else "CPU"

@@ -21,13 +21,11 @@ ground truth (Noc and All).
 
 from __future__ import annotations
 
-import argparse
-import json
-import resource
-import subprocess
 import sys
 import time
-from pathlib import Path
+
+from _common import (PeakMemory, answer_child, apply_smoke, benchmark_parser, markdown_table,
+                     run_children, set_threads, smoke_data, synth_dataset)
 
 #: WILD with revlight's own variant of each option that the program's defaults replace.
 WILD_OWN = {"name": "wild", "apkr_mode": "own", "ties": "all", "med_border": "valid",
@@ -43,11 +41,21 @@ METHODS: dict[str, tuple[dict, dict | None]] = {
     "opencv_sgbm+lrc": ({"name": "opencv_sgbm"}, {"name": "lrc"}),
 }
 MAX_DISP = {"kitti": 192, "synth": 64}
+#: The ``kitti`` input's frame size (height, width).
+KITTI_SIZE = (375, 1242)
 REFERENCE = "opencv_sgbm"
 
 
-def load_frames(data: str, count: int, root: Path) -> list[dict]:
-    """Samples (batch of one) with ground truth for one input kind."""
+def load_frames(data: str, count: int, size: list[int], options: list[str]) -> list[dict]:
+    """Samples (batch of one) with ground truth for one input kind.
+
+    Args:
+        data: ``kitti`` (frames rendered at ``size``) or ``synth`` (the dataset's testing
+            split, composed with the data ``options``).
+        count: frames wanted (the synthetic split may have fewer).
+        size: the ``kitti`` frames' height and width.
+        options: data overrides of the ``synth`` input (its root among them).
+    """
     import torch
 
     from revlight.data.synth import render_frame
@@ -55,7 +63,7 @@ def load_frames(data: str, count: int, root: Path) -> list[dict]:
     if data == "kitti":
         frames = []
         for i in range(count):
-            f = render_frame(10_000 + i, height=375, width=1242)
+            f = render_frame(10_000 + i, height=size[0], width=size[1])
             frames.append({
                 "left": torch.from_numpy(f["left"]).permute(2, 0, 1)[None],
                 "right": torch.from_numpy(f["right"]).permute(2, 0, 1)[None],
@@ -63,27 +71,24 @@ def load_frames(data: str, count: int, root: Path) -> list[dict]:
                 "gt_noc": torch.from_numpy(f["disp_noc"])[None, None],
             })
         return frames
-    import revlight
-
-    dataset = revlight.build("dataset", "synth", root=str(root), split="testing")
+    dataset = synth_dataset("testing", options=options)
     return [{k: v[None] for k, v in dataset[i].items() if k != "meta"}
             for i in range(min(count, len(dataset)))]
 
 
-def worker(method: str, data: str, count: int, root: Path, threads: int) -> dict:
+def worker(method: str, data: str, count: int, size: list[int], max_disp: int,
+           options: list[str], threads: int) -> dict:
     """Run one method on one input in this process; returns its measurements."""
-    import torch
-
     import revlight
     from revlight.metrics import RegionMetrics
     from revlight.proxies.traditional import TraditionalProxy
 
-    torch.set_num_threads(threads)
-    frames = load_frames(data, count + 1, root)
+    set_threads(threads)
+    frames = load_frames(data, count + 1, size, options)
     matcher_cfg, filter_cfg = METHODS[method]
-    matcher = revlight.build_from_config("matcher", {**matcher_cfg, "max_disp": MAX_DISP[data]})
+    matcher = revlight.build_from_config("matcher", {**matcher_cfg, "max_disp": max_disp})
     source = TraditionalProxy(matcher, filter_cfg)
-    base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss  # data loaded, nothing run
+    memory = PeakMemory()  # data loaded, nothing run
     source(frames[0])  # warm-up: lazy imports, allocator; not timed
     metrics = RegionMetrics()
     times = []
@@ -92,66 +97,61 @@ def worker(method: str, data: str, count: int, root: Path, threads: int) -> dict
         proxy = source(frame)
         times.append(time.perf_counter() - start)
         metrics.update(proxy, frame["gt"], gt_noc=frame["gt_noc"])
-    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     results = metrics.compute()
     return {
         "method": method, "data": data, "frames": len(times),
         "seconds": sum(times) / len(times),
-        "peak_mb": max(peak - base, 0) / 1024,
-        "noc": {k: results["noc"][k] for k in ("density", "d1", "epe", "bad1")},
-        "all": {k: results["all"][k] for k in ("density", "d1", "epe")},
+        "peak_mb": memory.growth_mb(),
+        "noc": {k: float(results["noc"][k]) for k in ("density", "d1", "epe", "bad1")},
+        "all": {k: float(results["all"][k]) for k in ("density", "d1", "epe")},
     }
 
 
 def table(rows: list[dict]) -> str:
     """The markdown table of every measurement, with the time ratio to StereoSGBM."""
     reference = {r["data"]: r["seconds"] for r in rows if r["method"] == REFERENCE}
-    head = ("| input | method | s / frame | x SGBM | peak MB | density Noc % | D1 Noc % | "
-            "EPE Noc | BAD1 Noc % | D1 All % | EPE All |")
-    lines = [head, "|:--|:--|" + "--:|" * 9]
+    columns = ("input", "method", "s / frame", "x SGBM", "peak MB", "density Noc %", "D1 Noc %",
+               "EPE Noc", "BAD1 Noc %", "D1 All %", "EPE All")
+    cells = []
     for r in rows:
         ratio = r["seconds"] / reference[r["data"]] if r["data"] in reference else float("nan")
         n, a = r["noc"], r["all"]
-        lines.append(
-            f"| {r['data']} | {r['method']} | {r['seconds']:.3f} | {ratio:.2f} | "
-            f"{r['peak_mb']:.0f} | {n['density']:.1f} | {n['d1']:.2f} | {n['epe']:.3f} | "
-            f"{n['bad1']:.2f} | {a['d1']:.2f} | {a['epe']:.3f} |")
-    return "\n".join(lines)
+        cells.append((r["data"], r["method"], f"{r['seconds']:.3f}", f"{ratio:.2f}",
+                      f"{r['peak_mb']:.0f}", f"{n['density']:.1f}", f"{n['d1']:.2f}",
+                      f"{n['epe']:.3f}", f"{n['bad1']:.2f}", f"{a['d1']:.2f}", f"{a['epe']:.3f}"))
+    return markdown_table(columns, cells, "ll" + "r" * 9)
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def main(argv: list[str] | None = None) -> None:
+    parser = benchmark_parser(__doc__, "1 frame of each input at 64 x 160, max disparity 16, "
+                                       "all methods in one child process", children=True)
     parser.add_argument("--methods", nargs="+", default=list(METHODS), choices=list(METHODS))
     parser.add_argument("--inputs", nargs="+", default=["kitti", "synth"], choices=["kitti", "synth"])
     parser.add_argument("--kitti-frames", type=int, default=3)
     parser.add_argument("--synth-frames", type=int, default=40)
-    parser.add_argument("--root", type=Path, default=Path("data/synth"),
-                        help="the synthetic dataset (generated there if missing)")
+    parser.add_argument("--root", default=None,
+                        help="the synthetic dataset (default: data=synth's root; generated "
+                             "there if missing)")
     parser.add_argument("--threads", type=int, default=2)
-    parser.add_argument("--worker", nargs=2, metavar=("METHOD", "INPUT"), help=argparse.SUPPRESS)
-    args = parser.parse_args()
-    counts = {"kitti": args.kitti_frames, "synth": args.synth_frames}
-    if args.worker:
-        method, data = args.worker
-        print(json.dumps(worker(method, data, counts[data], args.root, args.threads)))
+    args = parser.parse_args(argv)
+    if args.child:
+        answer_child(args.child, worker)
         return
+    options = [] if args.root is None else [f"data.root={args.root}"]
+    size, max_disp = list(KITTI_SIZE), dict(MAX_DISP)
+    smoke = apply_smoke(args, kitti_frames=1, synth_frames=1)
+    if smoke:
+        options, size, max_disp = smoke_data(args.smoke), [64, 160], {"kitti": 16, "synth": 16}
+    counts = {"kitti": args.kitti_frames, "synth": args.synth_frames}
     if "synth" in args.inputs:
-        from revlight.data.synth import ensure_synth
-
-        ensure_synth(args.root)
+        synth_dataset("testing", options=options, generate=True)  # once, before the workers
+    jobs = [{"method": method, "data": data, "count": counts[data], "size": size,
+             "max_disp": max_disp[data], "options": options, "threads": args.threads}
+            for data in args.inputs for method in args.methods]
     rows = []
-    for data in args.inputs:
-        for method in args.methods:
-            command = [sys.executable, __file__, "--worker", method, data, "--root",
-                       str(args.root), "--threads", str(args.threads),
-                       "--kitti-frames", str(args.kitti_frames),
-                       "--synth-frames", str(args.synth_frames)]
-            result = subprocess.run(command, capture_output=True, text=True)
-            if result.returncode != 0:
-                print(f"{method} on {data} failed:\n{result.stderr}", file=sys.stderr)
-                continue
-            rows.append(json.loads(result.stdout.strip().splitlines()[-1]))
-            print(f"{data:6s} {method:16s} {rows[-1]['seconds']:.3f} s/frame", file=sys.stderr)
+    for row in run_children(__file__, jobs, together=smoke):
+        rows.append(row)
+        print(f"{row['data']:6s} {row['method']:16s} {row['seconds']:.3f} s/frame", file=sys.stderr)
     print(table(rows))
 
 

@@ -13,20 +13,39 @@ error shares (the target asks for at least 20), and how many of BM/W's wrong pix
 
 from __future__ import annotations
 
-import argparse
+import sys
 
 import torch
 
+from _common import apply_smoke, benchmark_parser, markdown_table
 
-def measure(frames: int, photometric: bool, textures: str, with_sky: bool) -> dict[str, float]:
+#: (height, width, max disparity) of the frames: the synthetic dataset's, and --smoke's.
+SIZE, SMOKE_SIZE = (128, 384, 64), (64, 128, 16)
+
+
+def measure(frames: int, photometric: bool, textures: str, with_sky: bool,
+            size: tuple[int, int, int] = SIZE) -> dict[str, float]:
+    """BM and BM/W on ``frames`` frames (seeds 100..) rendered with these settings.
+
+    Args:
+        frames: how many frames.
+        photometric: with the dataset's sensor noise.
+        textures: ``mixed`` (the dataset's) or ``rich``.
+        with_sky: count the sky's pixels too.
+        size: the frames' height and width, and BM's max disparity.
+
+    Returns:
+        The shares (%) of the table's columns and the error ratio.
+    """
     import revlight
     from revlight.data.synth import render_frame
 
-    matcher = revlight.build("matcher", "bm", max_disp=64)
+    height, width, max_disp = size
+    matcher = revlight.build("matcher", "bm", max_disp=max_disp)
     wild = revlight.build("filter", "wild")
     raw = raw_bad = kept = kept_bad = far = sky = 0
     for seed in range(100, 100 + frames):
-        f = render_frame(seed, photometric=photometric, textures=textures)
+        f = render_frame(seed, height, width, photometric=photometric, textures=textures)
         # As stored in the dataset: 8-bit images.
         view = lambda a: (torch.from_numpy(a).permute(2, 0, 1)[None] * 255).round() / 255  # noqa: E731
         left, right = view(f["left"]), view(f["right"])
@@ -50,21 +69,25 @@ def measure(frames: int, photometric: bool, textures: str, with_sky: bool) -> di
     }
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def main(argv: list[str] | None = None) -> None:
+    parser = benchmark_parser(__doc__, "1 frame of 64 x 128, max disparity 16, every row")
     parser.add_argument("--frames", type=int, default=10)
-    args = parser.parse_args()
-    print("| textures | images | pixels | raw BM > 1 px % | BM/W density % | BM/W > 1 px % | ratio | "
-          "wrong ones far (< 3 px) % | wrong ones on sky % |")
-    print("|:--|:--|:--|--:|--:|--:|--:|--:|--:|")
+    args = parser.parse_args(argv)
+    size = SMOKE_SIZE if apply_smoke(args, frames=1) else SIZE
+    rows = []
     for textures in ("mixed", "rich"):
         for photometric in (True, False):
             for with_sky in (True, False):
-                r = measure(args.frames, photometric, textures, with_sky)
+                r = measure(args.frames, photometric, textures, with_sky, size)
                 name = "with sensor noise" if photometric else "noise-free"
                 region = "all" if with_sky else "without sky"
-                print(f"| {textures} | {name} | {region} | {r['raw_bad']:.1f} | {r['density']:.1f} | "
-                      f"{r['kept_bad']:.2f} | {r['ratio']:.1f} | {r['far']:.0f} | {r['sky']:.0f} |", flush=True)
+                rows.append((textures, name, region, f"{r['raw_bad']:.1f}", f"{r['density']:.1f}",
+                             f"{r['kept_bad']:.2f}", f"{r['ratio']:.1f}", f"{r['far']:.0f}",
+                             f"{r['sky']:.0f}"))
+                print(f"{textures}, {name}, {region}: done", file=sys.stderr, flush=True)
+    print(markdown_table(("textures", "images", "pixels", "raw BM > 1 px %", "BM/W density %",
+                          "BM/W > 1 px %", "ratio", "wrong ones far (< 3 px) %",
+                          "wrong ones on sky %"), rows, "lllrrrrrr"))
 
 
 if __name__ == "__main__":

@@ -16,10 +16,12 @@ alone (one option changed), and with all of them at once.
 
 from __future__ import annotations
 
-import argparse
+import sys
 from pathlib import Path
 
-DATA = Path(__file__).resolve().parents[1] / "tests" / "data" / "wild"
+from _common import ROOT, apply_smoke, benchmark_parser, markdown_table
+
+DATA = ROOT / "tests" / "fixtures" / "wild"
 
 #: One row per setting: (label, matcher options, filter options).
 SETTINGS: list[tuple[str, dict, dict]] = [
@@ -59,22 +61,27 @@ def measure(folder: Path, matcher_options: dict, filter_options: dict) -> tuple[
     return agree, iou
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def main(argv: list[str] | None = None) -> None:
+    parser = benchmark_parser(__doc__, "every setting on the first reference frame")
     parser.add_argument("--data", type=Path, default=DATA, help="folder of reference frames")
     parser.add_argument("--defaults-only", action="store_true",
                         help="only the defaults' row (for revisions without the options)")
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     frames = sorted(p for p in args.data.iterdir() if p.is_dir())
-    names = [f.name for f in frames]
-    print("| setting | " + " | ".join(f"{n}: disparity = % / IoU" for n in names) + " |")
-    print("|:--|" + "--:|" * len(names))
+    if not frames:
+        raise SystemExit(f"{args.data}: no reference frames (folders)")
+    if apply_smoke(args):
+        frames = frames[:1]
+    rows = []
     for label, matcher_options, filter_options in SETTINGS[:1] if args.defaults_only else SETTINGS:
         cells = []
         for folder in frames:
             agree, iou = measure(folder, matcher_options, filter_options)
             cells.append(f"{100 * agree:.2f} / {iou:.3f}")
-        print(f"| {label} | " + " | ".join(cells) + " |", flush=True)
+        rows.append((label, *cells))
+        print(f"{label}: done", file=sys.stderr, flush=True)
+    columns = ("setting", *(f"{f.name}: disparity = % / IoU" for f in frames))
+    print(markdown_table(columns, rows, "l" + "r" * len(frames)))
 
 
 if __name__ == "__main__":

@@ -1,0 +1,360 @@
+"""What the scripts in ``benchmarks/`` share, each written once.
+
+- The command line: :func:`benchmark_parser` (every script's ``--smoke DIR``: every row at toy
+  size, in seconds, with toy inputs made in DIR), :func:`apply_smoke`, :func:`require`,
+  :func:`set_threads`.
+- Measurements in child processes, so that each one's peak memory is its own:
+  :func:`run_children` in the parent, :func:`answer_child` in the child; jobs and results
+  travel as JSON; a failed child raises :class:`ChildError` with its stderr.
+- Peak memory: :class:`PeakMemory`, the growth of the process's peak resident set
+  (``ru_maxrss``) over a baseline on the CPU, as every figure in docs/benchmarks.md was
+  measured; of ``torch.cuda.max_memory_allocated`` on CUDA.
+- Timing: :func:`time_calls`, one warm-up call, then the mean of timed calls.
+- The synthetic dataset through revlight's dataset class (:func:`synth_dataset`), and the toy
+  inputs of ``--smoke``: :func:`smoke_data`, :func:`smoke_proxies`, :func:`smoke_mcn`,
+  :func:`smoke_stereo`.
+- Markdown tables: :func:`markdown_table`.
+
+Scripts import it as ``from _common import ...``: Python puts a script's own folder first on
+the import path.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import resource
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from pathlib import Path
+from typing import Any
+
+#: The repository's root.
+ROOT = Path(__file__).resolve().parents[1]
+
+#: The data overrides of the toy synthetic dataset of ``--smoke`` (with ``data.root``, see
+#: :func:`smoke_data`): 4 training and 2 testing frames of 64 x 128, loaded in the process.
+SMOKE_DATA = ("data.n_train=4", "data.n_test=2", "data.height=64", "data.width=128",
+              "data.loader.crop=[64,128]", "data.loader.num_workers=0")
+
+#: The hidden flag a script's child process is started with (its jobs as JSON).
+CHILD_FLAG = "--child"
+
+
+# -- the command line ------------------------------------------------------------------------
+
+def benchmark_parser(doc: str, smoke: str = "", children: bool = False) -> argparse.ArgumentParser:
+    """The argument parser every benchmark starts from.
+
+    Args:
+        doc: the script's docstring; its first line is the parser's description.
+        smoke: what the script's ``--smoke`` runs, for its help text.
+        children: add the hidden ``--child JOBS`` flag of :func:`answer_child`.
+
+    Returns:
+        A parser with ``--smoke DIR`` (None when not given), and ``--child`` if asked for.
+    """
+    parser = argparse.ArgumentParser(description=doc.strip().splitlines()[0])
+    parser.add_argument(
+        "--smoke", type=Path, metavar="DIR", default=None,
+        help="a smoke run: every row at toy size in seconds, toy inputs and outputs under DIR "
+             "(the size options are ignored; its figures mean nothing)"
+             + (f"; {smoke}" if smoke else ""))
+    if children:
+        parser.add_argument(CHILD_FLAG, default=None, help=argparse.SUPPRESS)
+    return parser
+
+
+def apply_smoke(args: argparse.Namespace, **toy: Any) -> bool:
+    """With ``--smoke``, set ``args``' options to their toy values and create the smoke folder.
+
+    Args:
+        args: the parsed arguments.
+        **toy: option name (as in ``args``) -> its value in a smoke run.
+
+    Returns:
+        Whether this is a smoke run.
+    """
+    if args.smoke is None:
+        return False
+    args.smoke = args.smoke.resolve()
+    args.smoke.mkdir(parents=True, exist_ok=True)
+    for name, value in toy.items():
+        if not hasattr(args, name):
+            raise AttributeError(f"no option {name!r} to set for --smoke")
+        setattr(args, name, value)
+    return True
+
+
+def require(parser: argparse.ArgumentParser, args: argparse.Namespace, *names: str) -> None:
+    """Fail as argparse does when an option a measurement needs is missing (``--smoke`` makes
+    its own inputs, so these options are not ``required=True``)."""
+    missing = [name for name in names if getattr(args, name) is None]
+    if missing and args.smoke is None:
+        flags = ", ".join("--" + name.replace("_", "-") for name in missing)
+        parser.error(f"the following arguments are required: {flags} (or --smoke DIR)")
+
+
+def set_threads(threads: int | None) -> None:
+    """Set torch's intra-op threads (None: leave torch's default, one a core)."""
+    if threads:
+        import torch
+
+        torch.set_num_threads(threads)
+
+
+# -- child processes -------------------------------------------------------------------------
+
+class ChildError(RuntimeError):
+    """A measurement's child process failed; the message gives its command and stderr."""
+
+
+def run_child(script: str | Path, jobs: Sequence[dict]) -> list[Any]:
+    """Run ``python script --child JOBS`` and return the results it printed.
+
+    Args:
+        script: the benchmark script (its ``main`` calls :func:`answer_child` for ``--child``).
+        jobs: keyword arguments of the script's measurement function, one dict a measurement
+            (JSON-serialisable).
+
+    Returns:
+        One result a job, in order: the JSON list on the child's last line of stdout.
+
+    Raises:
+        ChildError: the child exited with an error, or printed no result; with its stderr.
+    """
+    command = [sys.executable, str(script), CHILD_FLAG, json.dumps(list(jobs))]
+    done = subprocess.run(command, capture_output=True, text=True)
+    shown = " ".join(command[:2]) + f" {CHILD_FLAG} '{json.dumps(list(jobs))}'"
+    if done.returncode != 0:
+        raise ChildError(f"{shown} exited with {done.returncode}; its stderr:\n"
+                         f"{done.stderr[-6000:]}")
+    lines = [line for line in done.stdout.splitlines() if line.strip()]
+    try:
+        results = json.loads(lines[-1])
+    except (IndexError, json.JSONDecodeError):
+        raise ChildError(f"{shown} printed no JSON result; its stdout:\n{done.stdout[-2000:]}\n"
+                         f"its stderr:\n{done.stderr[-4000:]}") from None
+    if not isinstance(results, list) or len(results) != len(jobs):
+        raise ChildError(f"{shown} printed {results!r}, not one result for each of its "
+                         f"{len(jobs)} jobs")
+    return results
+
+
+def run_children(script: str | Path, jobs: Iterable[dict], together: bool = False) -> Iterator[Any]:
+    """Each job measured in a child process of its own (so that its peak memory is its own).
+
+    Args:
+        script: the benchmark script, see :func:`run_child`.
+        jobs: the measurements' keyword arguments.
+        together: all jobs in one child process (smoke runs: saves a process start a job;
+            the memory figures are then not each job's own).
+
+    Yields:
+        Each job's result, in order, as soon as its child has finished.
+    """
+    jobs = list(jobs)
+    if together:
+        yield from run_child(script, jobs)
+        return
+    for job in jobs:
+        yield run_child(script, [job])[0]
+
+
+def answer_child(spec: str, measure: Callable[..., Any]) -> None:
+    """The child's side of :func:`run_child`: run ``measure(**job)`` for each job in ``spec``
+    (the JSON of ``--child``) and print the list of results as JSON on one line."""
+    jobs = json.loads(spec)
+    results = [measure(**job) for job in jobs]
+    print(json.dumps(results), flush=True)
+
+
+# -- peak memory and time --------------------------------------------------------------------
+
+class PeakMemory:
+    """The growth of this process's peak memory since this object was made, in MiB.
+
+    On the CPU: of the peak resident set (``getrusage(RUSAGE_SELF).ru_maxrss``, KiB on
+    Linux), which only grows, so a row reaching no new peak reads 0. On CUDA: the peak
+    statistics are reset when the object is made, and the growth is
+    ``torch.cuda.max_memory_allocated`` over what was allocated then.
+
+    Make it at the baseline (inputs and network built, nothing run), then call
+    :meth:`growth_mb` after the measured runs.
+
+    Args:
+        device: the device whose memory is measured (``cpu``, ``cuda``, ``cuda:1``, ...).
+    """
+
+    def __init__(self, device: Any = "cpu") -> None:
+        import torch
+
+        self.device = torch.device(device)
+        self.cuda = self.device.type == "cuda"
+        if self.cuda:
+            torch.cuda.synchronize(self.device)
+            torch.cuda.reset_peak_memory_stats(self.device)
+            self.base = torch.cuda.memory_allocated(self.device) / 2**20
+        else:
+            self.base = self.peak_mb()
+
+    def peak_mb(self) -> float:
+        """The process's peak so far (MiB): resident set on the CPU, allocated on CUDA."""
+        if self.cuda:
+            import torch
+
+            return torch.cuda.max_memory_allocated(self.device) / 2**20
+        return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+
+    def growth_mb(self) -> float:
+        """The peak's growth over the baseline (MiB), at least 0."""
+        return max(self.peak_mb() - self.base, 0.0)
+
+
+def time_calls(fn: Callable[[], Any], runs: int = 1,
+               sync: Callable[[], None] | None = None) -> tuple[float, Any]:
+    """Seconds per call of ``fn``: one untimed warm-up call, then ``runs`` calls timed together.
+
+    Args:
+        fn: the measured work.
+        runs: timed calls after the warm-up.
+        sync: called after the warm-up and after the timed calls (``torch.cuda.synchronize``
+            on CUDA, so that the timings hold the device's work).
+
+    Returns:
+        (mean seconds per timed call, the last call's result).
+    """
+    out = fn()  # warm-up: lazy imports, the allocator, oneDNN primitives, compilations
+    if sync is not None:
+        sync()
+    start = time.perf_counter()
+    for _ in range(runs):
+        out = fn()
+    if sync is not None:
+        sync()
+    return (time.perf_counter() - start) / runs, out
+
+
+# -- data ------------------------------------------------------------------------------------
+
+def synth_dataset(split: str = "training", root: str | Path | None = None,
+                  options: Sequence[str] = (), limit: int | None = None,
+                  generate: bool = False) -> Any:
+    """A split of the synthetic dataset, read by revlight's dataset class.
+
+    The ``data=synth`` config composed with ``options``, built by
+    :func:`revlight.data.module.dataset_from_config`: samples in the batch contract
+    (``left``, ``right``, ``gt``, ``gt_noc``, ``obj``, ``meta``...; ``dataset.frames[i]`` holds
+    the files).
+
+    Args:
+        split: ``training`` or ``testing``.
+        root: the dataset's folder (default: the config's, ``$REVLIGHT_DATA/synth``).
+        options: data overrides, e.g. ``("data.textures=rich",)``; ``root`` comes after them.
+        limit: the first frames only (None: all).
+        generate: generate the dataset with the config's parameters when the folder lacks
+            it or holds other ones. False reads what is there: a dataset with other
+            parameters (``data/synth_rich``) is not rendered again.
+
+    Returns:
+        The :class:`revlight.data.datasets.kitti.Synth` split.
+    """
+    import revlight
+    from revlight.data.module import dataset_from_config
+
+    overrides = ["data=synth", *options] + ([f"data.root={root}"] if root is not None else [])
+    return dataset_from_config(revlight.compose(overrides).data, split=split, limit=limit,
+                               generate=generate)
+
+
+def by_id(dataset: Any) -> dict[str, int]:
+    """Sample id (``000000_10``, the stem of proxy and prediction files) -> dataset index."""
+    return {frame.id: index for index, frame in enumerate(dataset.frames)}
+
+
+def smoke_data(folder: Path) -> list[str]:
+    """The data overrides of ``--smoke``'s toy dataset in ``folder/synth`` (generated there by
+    the first task or :func:`synth_dataset` call that reads it with ``generate=True``)."""
+    return [*SMOKE_DATA, f"data.root={Path(folder) / 'synth'}"]
+
+
+def run_task(overrides: Sequence[str]) -> Any:
+    """Run one revlight task in this process, as ``python -m revlight <overrides>`` does."""
+    import revlight
+    from revlight.app import run
+
+    return run(revlight.compose(list(overrides)))
+
+
+def smoke_proxies(folder: Path, source: str = "bmw", frames: int = 4) -> Path:
+    """Toy proxies of both views: ``task=proxies`` on the toy dataset's training frames.
+
+    Args:
+        folder: the smoke folder (the toy dataset is ``folder/synth``).
+        source: ``bmw`` (BM/W, the defaults) or ``sgml`` (SGM/L).
+        frames: the first frames.
+
+    Returns:
+        ``folder/source``, holding ``proxies/`` and ``proxies_right/``.
+    """
+    method = {"bmw": [], "sgml": ["matcher=sgm", "filter=lrc"]}[source]
+    out = Path(folder) / source
+    run_task(["task=proxies", *smoke_data(folder), "data.split=training", f"data.limit={frames}",
+              *method, "task.right=true", f"output_dir={out}"])
+    return out
+
+
+def smoke_mcn(folder: Path, proxies: Path, frames: int = 4) -> Path:
+    """A toy MCN: ``task=train_mcn`` for 1 step at width 0.25 on ``proxies`` (a
+    :func:`smoke_proxies` folder); returns its ``last.ckpt``."""
+    out = Path(folder) / "mcn"
+    run_task(["task=train_mcn", *smoke_data(folder), "data.split=training",
+              f"data.limit={frames}", "completion.width=0.25",
+              f"proxies={Path(proxies) / 'proxies'}",
+              f"task.proxies_right={Path(proxies) / 'proxies_right'}", "logger=none",
+              "trainer.max_steps=1", "trainer.max_epochs=-1", "task.val_frames=0",
+              f"output_dir={out}"])
+    return out / "checkpoints" / "last.ckpt"
+
+
+def smoke_stereo(folder: Path, proxies: Path, backbone: str = "stereodepth",
+                 frames: int = 4) -> Path:
+    """A toy stereo network: ``task=train_stereo`` for 1 step on 64 x 128 crops of the toy
+    frames with ``proxies`` (a :func:`smoke_proxies` folder); returns its ``last.ckpt``."""
+    out = Path(folder) / backbone
+    run_task(["task=train_stereo", f"backbone={backbone}", *smoke_data(folder),
+              "data.split=training", f"data.limit={frames}",
+              f"proxies={Path(proxies) / 'proxies'}", "logger=none", "trainer.max_steps=1",
+              "trainer.max_epochs=-1", "task.crop=[64,128]", f"output_dir={out}"])
+    return out / "checkpoints" / "last.ckpt"
+
+
+# -- output ----------------------------------------------------------------------------------
+
+def markdown_table(columns: Sequence[str], rows: Iterable[Sequence[Any]], align: str) -> str:
+    """A markdown table, as docs/benchmarks.md records them.
+
+    Args:
+        columns: the header's cells.
+        rows: each row's cells, already formatted (``str`` of each is printed).
+        align: one letter a column: ``l`` (left: names, ``:--``) or ``r`` (right: numbers,
+            ``--:``).
+
+    Returns:
+        The table's lines joined by newlines (no trailing newline).
+
+    Raises:
+        ValueError: ``align`` or a row has another number of cells than ``columns``.
+    """
+    if len(align) != len(columns) or set(align) - {"l", "r"}:
+        raise ValueError(f"align {align!r}: one l or r for each of the {len(columns)} columns")
+    lines = ["| " + " | ".join(columns) + " |",
+             "|" + "".join(":--|" if a == "l" else "--:|" for a in align)]
+    for row in rows:
+        cells = [str(cell) for cell in row]
+        if len(cells) != len(columns):
+            raise ValueError(f"row {cells} has {len(cells)} cells, the header {len(columns)}")
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
