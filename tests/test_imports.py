@@ -48,6 +48,7 @@ LAYERS: dict[str, dict[str, float]] = {
         "revlight.completion": 1.6,
         "revlight.consensus": 1.7,
         "revlight.backbones": 1.8,
+        "revlight.testing": 1.9,  # the test kit: checks of every kind, above all of them
     },
     "tasks": {
         "revlight.tasks": 2.0,  # the package and its helpers: common, frames, training, scoring
