@@ -19,12 +19,14 @@ the share of collapsed runs per setting.
 
 from __future__ import annotations
 
-import argparse
 import json
 from pathlib import Path
 from typing import Any
 
 from lightning.pytorch.callbacks import Callback
+
+from _common import (apply_smoke, benchmark_parser, markdown_table, require, run_task, smoke_data,
+                     smoke_proxies)
 
 #: Outputs recorded by :class:`Recorder` (a module-level list: the callback is built by Hydra).
 RECORD: list[dict[str, float]] = []
@@ -45,12 +47,10 @@ class Recorder(Callback):
         pl_module.backbone.register_forward_hook(hook)
 
 
-def main() -> None:
-    import revlight
-    from revlight.app import run
-
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--proxies", required=True, help="folder of left-view proxies")
+def main(argv: list[str] | None = None) -> None:
+    parser = benchmark_parser(__doc__, "2 steps at lr 1e-3 on 64 x 128 crops of 4 toy frames' "
+                                       "SGM/L proxies, seed 0, every flip and init_disp")
+    parser.add_argument("--proxies", default=None, help="folder of left-view proxies")
     parser.add_argument("--proxies-right", default=None, help="right-view proxies (flips)")
     parser.add_argument("--frames", type=int, default=60)
     parser.add_argument("--steps", type=int, default=40)
@@ -60,8 +60,18 @@ def main() -> None:
     parser.add_argument("--flips", default="0,0.5", help="flip-and-swap probabilities")
     parser.add_argument("--init-disps", default="none,6",
                         help="backbone.init_disp values (none: PyTorch's initialisation)")
+    parser.add_argument("--data-option", action="append", default=[], metavar="KEY=VALUE",
+                        help="a data override of every training, e.g. data.textures=rich "
+                             "(repeatable)")
     parser.add_argument("--out", default="outputs/collapse/runs")
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
+    require(parser, args, "proxies")
+    if apply_smoke(args, frames=4, steps=2, crop="64,128", seeds="0", flips="0,0.5",
+                   init_disps="none,6"):
+        args.data_option = smoke_data(args.smoke)
+        sgml = smoke_proxies(args.smoke, "sgml")
+        args.proxies, args.proxies_right = str(sgml / "proxies"), str(sgml / "proxies_right")
+        args.out = str(args.smoke / "runs")
     crop = args.crop.split(",")
     rows = []
     for init in args.init_disps.split(","):
@@ -71,6 +81,7 @@ def main() -> None:
                 overrides = [
                     "task=train_stereo", "backbone=stereodepth", f"proxies={args.proxies}",
                     f"task.flip_p={flip}", f"data.limit={args.frames}", "data.split=training",
+                    *args.data_option,
                     "logger=none", f"trainer.max_steps={args.steps}", "trainer.max_epochs=-1",
                     f"task.crop=[{crop[0]},{crop[1]}]", f"task.lr={args.lr}",
                     "task.lr_milestones=[1000000]", f"seed={seed}", "task.resume=false",
@@ -80,7 +91,7 @@ def main() -> None:
                     overrides.append(f"task.proxies_right={args.proxies_right}")
                 if init != "none":
                     overrides.append(f"backbone.init_disp={init}")
-                run(revlight.compose(overrides))
+                run_task(overrides)
                 steps = list(RECORD)
                 dead = [i for i, r in enumerate(steps) if r["small"] < 1.0]
                 collapsed = steps[-1]["small"] == 1.0
@@ -91,18 +102,19 @@ def main() -> None:
                              "last_mean": steps[-1]["mean"]})
     print(f"\nStereodepth, {args.steps} steps at lr {args.lr:g} on {crop[0]} x {crop[1]} crops of "
           f"{args.frames} frames ({args.proxies})\n")
-    print("| init_disp | flip_p | seed | collapsed | from step | lowest mean (px) | last mean (px) |")
-    print("|:--|--:|--:|:--|--:|--:|--:|")
-    for r in rows:
-        print(f"| {r['init_disp']} | {r['flip_p']:g} | {r['seed']} | "
-              f"{'yes' if r['collapsed'] else 'no'} | {r['from_step'] if r['collapsed'] else '-'} | "
-              f"{r['lowest_mean']:.3f} | {r['last_mean']:.2f} |")
-    print("\n| init_disp | flip_p | collapsed runs |")
-    print("|:--|--:|--:|")
+    print(markdown_table(
+        ("init_disp", "flip_p", "seed", "collapsed", "from step", "lowest mean (px)",
+         "last mean (px)"),
+        [(r["init_disp"], f"{r['flip_p']:g}", r["seed"], "yes" if r["collapsed"] else "no",
+          r["from_step"] if r["collapsed"] else "-", f"{r['lowest_mean']:.3f}",
+          f"{r['last_mean']:.2f}") for r in rows], "lrrlrrr"))
     settings = dict.fromkeys((r["init_disp"], r["flip_p"]) for r in rows)
+    cells = []
     for init, flip in settings:
         cell = [r for r in rows if (r["init_disp"], r["flip_p"]) == (init, flip)]
-        print(f"| {init} | {flip:g} | {sum(r['collapsed'] for r in cell)} / {len(cell)} |")
+        cells.append((init, f"{flip:g}", f"{sum(r['collapsed'] for r in cell)} / {len(cell)}"))
+    print()
+    print(markdown_table(("init_disp", "flip_p", "collapsed runs"), cells, "lrr"))
     Path(args.out).mkdir(parents=True, exist_ok=True)
     (Path(args.out) / "collapse.json").write_text(json.dumps(rows, indent=2) + "\n")
 

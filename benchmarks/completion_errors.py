@@ -16,31 +16,44 @@ from the image, one they partly label can be completed from its labelled part.
 
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
 
 import numpy as np
 
+from _common import (apply_smoke, benchmark_parser, by_id, markdown_table, require, smoke_data,
+                     smoke_proxies, synth_dataset)
 
-def main() -> None:
+
+def main(argv: list[str] | None = None) -> None:
     import torch
 
-    import revlight
     from revlight.data import io
     from revlight.metrics import DisparityMetrics, d1_outliers
 
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--pred", required=True, help="folder of completed maps, <id>.png")
-    parser.add_argument("--sparse", required=True, help="folder of the sparse proxies, <id>.png")
+    parser = benchmark_parser(__doc__, "4 toy frames, their BM/W proxies as the sparse inputs "
+                                       "and their SGM/L proxies as the completed maps")
+    parser.add_argument("--pred", default=None, help="folder of completed maps, <id>.png")
+    parser.add_argument("--sparse", default=None, help="folder of the sparse proxies, <id>.png")
     parser.add_argument("--split", default="training", help="synthetic split the maps are of")
     parser.add_argument("--root", default=None,
                         help="the synthetic dataset's folder (default: data=synth's root)")
-    args = parser.parse_args()
-    split = Path(args.root or revlight.compose([]).data.root) / args.split
+    args = parser.parse_args(argv)
+    require(parser, args, "pred", "sparse")
+    options = []
+    if apply_smoke(args, split="training", root=None):
+        options = smoke_data(args.smoke)
+        args.sparse = str(smoke_proxies(args.smoke, "bmw") / "proxies")
+        args.pred = str(smoke_proxies(args.smoke, "sgml") / "proxies")
+    dataset = synth_dataset(args.split, root=args.root, options=options)
+    index = by_id(dataset)
     pred_dir, sparse_dir = Path(args.pred), Path(args.sparse)
     names = sorted(p.name for p in pred_dir.glob("*.png"))
     if not names:
         raise SystemExit(f"{pred_dir}: no <id>.png maps")
+    unknown = [n for n in names if Path(n).stem not in index]
+    if unknown:
+        raise SystemExit(f"{pred_dir}: {len(unknown)} maps of no frame of {dataset}, e.g. "
+                         f"{unknown[0]}")
     regions = ("objects, labelled", "objects, empty", "rest, labelled", "rest, empty")
     # Pooled over all pixels: each region's share of the Noc pixels differs from frame to frame.
     metrics = {region: DisparityMetrics(per_image=False) for region in regions}
@@ -54,10 +67,12 @@ def main() -> None:
         return torch.from_numpy(io.read_disparity(path))[None, None]
 
     for name in names:
-        pred, gt = load(pred_dir / name), load(split / "disp_noc_0" / name)
+        i = index[Path(name).stem]
+        pred, gt = load(pred_dir / name), dataset[i]["gt_noc"][None]
         sparse = load(sparse_dir / name) > 0
+        # the object map's labels, one an object (the sample's ``obj`` is only labels > 0)
         labels = torch.from_numpy(
-            io.read_raw_image(split / "obj_map" / name, "object map").astype(np.int64))[None, None]
+            io.read_raw_image(dataset.frames[i].obj, "object map").astype(np.int64))[None, None]
         objects = labels > 0
         for region, mask in zip(regions, (objects & sparse, objects & ~sparse,
                                           ~objects & sparse, ~objects & ~sparse)):
@@ -73,26 +88,28 @@ def main() -> None:
             by_coverage[k].update(pred, gt, region=own & ~sparse)
             objects_in_bin[k].append((int(own.sum()), float(gt[own].median())))
     print(f"{len(names)} frames of {pred_dir}, inputs {sparse_dir}\n")
-    print("| region | pixels | density % | D1 % |")
-    print("|:--|--:|--:|--:|")
+    rows = []
     for region, metric in metrics.items():
         res = metric.compute()
-        print(f"| {region} | {int(metric.pix_gt)} | {res['overlap']:.1f} | {res['d1']:.2f} |")
+        rows.append((region, int(metric.pix_gt), f"{res['overlap']:.1f}", f"{res['d1']:.2f}"))
+    print(markdown_table(("region", "pixels", "density %", "D1 %"), rows, "lrrr"))
     print(f"\nwrong object pixels whose disparity is too low: {100 * too_low / max(object_wrong, 1):.1f}%")
     empty = sum(int(m.pix_gt) for m in by_coverage)
     print("\nThe objects' empty pixels, by the share of their object the inputs label:\n")
-    print("| object labelled | objects | median pixels | median disparity | "
-          "share of the empty object pixels % | density % | D1 % |")
-    print("|:--|--:|--:|--:|--:|--:|--:|")
+    rows = []
     for (lo, hi), metric, found in zip(coverage_bins, by_coverage, objects_in_bin):
         label = "none" if lo == hi else f"{100 * lo:.0f}-{100 * hi:.0f}%"
         if not found:
-            print(f"| {label} | 0 | - | - | 0.0 | - | - |")
+            rows.append((label, 0, "-", "-", "0.0", "-", "-"))
             continue
         res = metric.compute()
         pixels, disparity = np.median(np.array(found), axis=0)
-        print(f"| {label} | {len(found)} | {pixels:.0f} | {disparity:.1f} | "
-              f"{100 * int(metric.pix_gt) / max(empty, 1):.1f} | {res['overlap']:.1f} | {res['d1']:.2f} |")
+        rows.append((label, len(found), f"{pixels:.0f}", f"{disparity:.1f}",
+                     f"{100 * int(metric.pix_gt) / max(empty, 1):.1f}", f"{res['overlap']:.1f}",
+                     f"{res['d1']:.2f}"))
+    print(markdown_table(("object labelled", "objects", "median pixels", "median disparity",
+                          "share of the empty object pixels %", "density %", "D1 %"), rows,
+                         "lrrrrrr"))
 
 
 if __name__ == "__main__":

@@ -19,34 +19,47 @@ the image, removing the objects' points costs as much as removing every point.
 
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
 
+from _common import (apply_smoke, benchmark_parser, by_id, markdown_table, require, smoke_data,
+                     smoke_mcn, smoke_proxies, synth_dataset)
 
-def main() -> None:
+
+def main(argv: list[str] | None = None) -> None:
     import torch
 
-    import revlight
     from revlight.completion.module import load_completion
     from revlight.consensus import pad_to_multiple, sample_points
     from revlight.data import io
     from revlight.metrics import DisparityMetrics
 
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--ckpt", required=True, help="a task=train_mcn checkpoint")
-    parser.add_argument("--sparse", required=True, help="folder of the sparse proxies, <id>.png")
+    parser = benchmark_parser(__doc__, "an MCN trained 1 step on the BM/W proxies of 4 toy "
+                                       "frames, every input source on 2 of them")
+    parser.add_argument("--ckpt", default=None, help="a task=train_mcn checkpoint")
+    parser.add_argument("--sparse", default=None, help="folder of the sparse proxies, <id>.png")
     parser.add_argument("--p", type=float, default=0.05, help="input-point probability")
     parser.add_argument("--frames", type=int, default=20, help="first frames of the split")
     parser.add_argument("--split", default="training", help="synthetic split of the proxies")
     parser.add_argument("--root", default=None,
                         help="the synthetic dataset's folder (default: data=synth's root)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the point draws")
-    args = parser.parse_args()
-    split = Path(args.root or revlight.compose([]).data.root) / args.split
+    args = parser.parse_args(argv)
+    require(parser, args, "ckpt", "sparse")
+    options = []
+    if apply_smoke(args, frames=2, split="training", root=None):
+        options = smoke_data(args.smoke)
+        proxies = smoke_proxies(args.smoke, "bmw")
+        args.sparse, args.ckpt = str(proxies / "proxies"), str(smoke_mcn(args.smoke, proxies))
+    dataset = synth_dataset(args.split, root=args.root, options=options)
+    index = by_id(dataset)
     sparse_dir = Path(args.sparse)
     names = sorted(p.name for p in sparse_dir.glob("*.png"))[: args.frames]
     if not names:
         raise SystemExit(f"{sparse_dir}: no <id>.png proxies")
+    unknown = [n for n in names if Path(n).stem not in index]
+    if unknown:
+        raise SystemExit(f"{sparse_dir}: {len(unknown)} proxies of no frame of {dataset}, e.g. "
+                         f"{unknown[0]}")
     net = load_completion(args.ckpt)
     multiple = int(net.hparams_from_checkpoint.get("multiple", 64))
     torch.manual_seed(args.seed)
@@ -54,15 +67,12 @@ def main() -> None:
     metrics = {(s, r): DisparityMetrics(per_image=False) for s in sources
                for r in ("objects", "rest")}
 
-    def load(path: Path) -> torch.Tensor:
-        return torch.from_numpy(io.read_disparity(path))[None, None]
-
     for name in names:
-        image = torch.from_numpy(io.read_image(split / "image_2" / name)).permute(2, 0, 1)[None]
-        gt, gt_occ = (load(split / sub / name) for sub in ("disp_noc_0", "disp_occ_0"))
-        proxy = load(sparse_dir / name)
-        objects = torch.from_numpy(
-            io.read_raw_image(split / "obj_map" / name, "object map") > 0)[None, None]
+        sample = dataset[index[Path(name).stem]]
+        image = sample["left"][None]
+        gt, gt_occ = sample["gt_noc"][None], sample["gt"][None]
+        proxy = torch.from_numpy(io.read_disparity(sparse_dir / name))[None, None]
+        objects = sample["obj"][None]
         empty = proxy <= 0
         inputs = {"proxies": proxy, "ground truth": gt_occ,
                   "ground truth, no objects": torch.where(objects, 0.0, gt_occ),
@@ -73,13 +83,13 @@ def main() -> None:
                 pred = net(padded, sparse)[-1][..., :h, :w]
             metrics[(source, "objects")].update(pred, gt, region=objects & empty)
             metrics[(source, "rest")].update(pred, gt, region=~objects & empty)
-    print(f"{len(names)} frames of {split}, {Path(args.ckpt)}; input points drawn with p = {args.p}; "
-          f"D1 Noc on the pixels {sparse_dir} leaves empty\n")
-    print("| input points | objects D1 % | rest D1 % |")
-    print("|:--|--:|--:|")
+    print(f"{len(names)} frames of {dataset.root / dataset.split}, {Path(args.ckpt)}; input points "
+          f"drawn with p = {args.p}; D1 Noc on the pixels {sparse_dir} leaves empty\n")
+    rows = []
     for source in sources:
         obj, rest = (metrics[(source, r)].compute()["d1"] for r in ("objects", "rest"))
-        print(f"| {source} | {obj:.2f} | {rest:.2f} |")
+        rows.append((source, f"{obj:.2f}", f"{rest:.2f}"))
+    print(markdown_table(("input points", "objects D1 %", "rest D1 %"), rows, "lrr"))
 
 
 if __name__ == "__main__":
