@@ -1,7 +1,9 @@
 # revlight's defaults list. Every group is a registry kind (its options are registered
-# names) or trainer/logger; an experiment (+experiment=NAME) overrides what it needs.
+# names) or trainer/logger/...; an experiment (+experiment=NAME) overrides what it needs.
+# conf/base/ holds what the options of a group share (not options themselves).
 defaults:
   - task: list        # what to run: task=list shows every registered component
+  - schedule: paper   # the pipeline's training lengths: paper, synth, kitti_raw (before data: a dataset config picks its own)
   - data: synth       # dataset: the embedded synthetic one unless data=kitti2015, ...
   - matcher: bm       # traditional stereo matcher: bm (census block matching), sgm, opencv_sgbm, ...
   - filter: wild      # confidence filter of the matcher's disparities: wild (BM/W), lrc (SGM/L), none
@@ -20,7 +22,7 @@ defaults:
 output_dir: ${hydra:runtime.output_dir}  # where a task writes its files
 seed: 0  # seed of every random draw
 experiment_name: null  # set by +experiment=NAME (names the pipeline's final table)
-test_data: null  # dataset config the pipeline evaluates on (null: data's schedule.test_split)
+test_data: null  # dataset config the pipeline evaluates on (null: data, at schedule.test_split)
 proxies: null  # folder of proxy disparities (<id>.png) a task reads
 predictions: null  # folder of predicted disparities (<id>.png) to evaluate
 ckpt: null  # checkpoint a task loads

@@ -7,10 +7,11 @@ here from two small configs, so every training offers the same choices:
   ``lr``), or ``{"_target_": "torch.optim.RAdam", **arguments}`` for any other
   ``torch.optim.Optimizer`` class; None is Adam with betas (0.9, 0.999), the authors'.
 - ``scheduler``: ``{"name": "multistep" | "cosine" | "onecycle" | "none", **arguments}``;
-  None is ``multistep``, the authors' step schedule, whose milestones are the task's
-  ``lr_milestones`` in the module's unit (epochs for the stereo networks, shares of the run
-  for the MCN) and whose factor is the task's ``lr_factor``. ``cosine`` and ``onecycle``
-  span the run's total optimiser steps and are stepped every step.
+  None is ``multistep``, the authors' step schedule, whose factor is the task's
+  ``lr_factor`` and whose milestones are, for the stereo networks, the task's
+  ``lr_milestones`` (epochs), and for the MCN the steps at the task's ``lr_shares``
+  (shares of the run's steps: :func:`steps_at_shares`). ``cosine`` and ``onecycle`` span
+  the run's total optimiser steps and are stepped every step.
 """
 
 from __future__ import annotations
@@ -97,6 +98,12 @@ def build_scheduler(optimizer: torch.optim.Optimizer, cfg: dict[str, Any] | None
                 "betas" in optimizer.defaults or optimizer.defaults.get("momentum", 0) > 0))
         return {"scheduler": scheduler, "interval": "step"}
     raise ValueError(f"unknown scheduler '{name}'; known: {', '.join(SCHEDULERS)}")
+
+
+def steps_at_shares(shares: Sequence[float], total_steps: int) -> list[int]:
+    """The optimiser steps at ``shares`` of a run of ``total_steps`` (``multistep``'s
+    milestones in steps): each rounded, at least 1, each once, in order."""
+    return sorted({max(1, int(round(float(s) * total_steps))) for s in shares})
 
 
 def configure(params: Iterable[torch.nn.Parameter], lr: float, optimizer: dict | None,

@@ -7,7 +7,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
-from omegaconf import OmegaConf
 
 import revlight
 from revlight.consensus import Consensus, StreamingMoments, colour_jitter, pad_to_multiple, sample_points
@@ -128,7 +127,7 @@ def test_variance_threshold_and_sizes():
 
 @pytest.mark.parametrize("option", sorted(p.stem for p in CONF.glob("*.yaml")))
 def test_every_table1_configuration_builds_and_runs(option):
-    cfg = OmegaConf.load(CONF / f"{option}.yaml")
+    cfg = revlight.compose([f"consensus={option}"]).consensus  # a preset is a delta of arc
     consensus = revlight.build_from_config("consensus", cfg)
     expected = {"arc": (True, True, True), "rc": (True, False, True), "ac": (False, True, True),
                 "r": (True, False, False), "plain": (False, False, False)}[option]

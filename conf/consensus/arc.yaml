@@ -1,4 +1,5 @@
-# MCN-*-ARC (Table 1): random sampling, augmentation and consensus, the paper's method.
+# MCN-*-ARC (Table 1): random sampling, augmentation and consensus, the paper's method. The default;
+# rc, ac, r and plain are deltas of it.
 name: mean_variance  # registered consensus: mean and variance of n inferences
 n: 50              # MCN inferences per frame
 gamma: ${oc.select:data.scale.gamma,3.0}  # variance threshold, px^2 (3 at KITTI's width; the dataset's data.scale.gamma where it sets one; null: keep the mean everywhere, no C)

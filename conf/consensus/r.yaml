@@ -1,13 +1,8 @@
 # MCN-*-R (Table 1): one inference from a random subset of the proxies.
-name: mean_variance  # registered consensus: mean and variance of n inferences
-n: 1              # MCN inferences per frame
-gamma: null          # variance threshold, px^2 (null: keep the mean everywhere, no C)
-p: 0.05            # input-point probability with R (1/20 for BM/W; 1/200 for SGM/L proxies)
-random_sampling: true  # R: a fresh random subset of the proxies per inference (false: all of them)
-augment: false        # A: colour changes and random flips per inference
-flip_p: 0.5        # probability of a flip of one inference under A
-balanced_flip: false  # under A, mirror every other inference (the authors' code) instead of drawing
-colour_p: 1.0      # probability of a colour change under A: of the frame (colour=frame; the code: 1) or of each inference (colour=inference; the paper: 0.5)
-colour: frame      # A's colour change: frame (drawn once per frame, shared by its inferences: the authors' code) or inference (one per inference: the paper)
-batch: 10          # inferences run together (memory grows with it)
-multiple: 64       # inputs are padded to a multiple of this (monoResMatch: 64)
+defaults:
+  - arc
+  - _self_
+
+n: 1            # one inference
+gamma: null     # no C: keep the mean (the one inference) everywhere
+augment: false  # no A

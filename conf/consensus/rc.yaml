@@ -1,13 +1,6 @@
 # MCN-*-RC (Table 1): random sampling and consensus, no augmentation.
-name: mean_variance  # registered consensus: mean and variance of n inferences
-n: 50              # MCN inferences per frame
-gamma: ${oc.select:data.scale.gamma,3.0}  # variance threshold, px^2 (3 at KITTI's width; the dataset's data.scale.gamma where it sets one; null: keep the mean everywhere, no C)
-p: 0.05            # input-point probability with R (1/20 for BM/W; 1/200 for SGM/L proxies)
-random_sampling: true  # R: a fresh random subset of the proxies per inference (false: all of them)
-augment: false        # A: colour changes and random flips per inference
-flip_p: 0.5        # probability of a flip of one inference under A
-balanced_flip: false  # under A, mirror every other inference (the authors' code) instead of drawing
-colour_p: 1.0      # probability of a colour change under A: of the frame (colour=frame; the code: 1) or of each inference (colour=inference; the paper: 0.5)
-colour: frame      # A's colour change: frame (drawn once per frame, shared by its inferences: the authors' code) or inference (one per inference: the paper)
-batch: 10          # inferences run together (memory grows with it)
-multiple: 64       # inputs are padded to a multiple of this (monoResMatch: 64)
+defaults:
+  - arc
+  - _self_
+
+augment: false  # no A

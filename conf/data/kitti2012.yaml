@@ -1,13 +1,7 @@
 # KITTI stereo 2012 (training/ and testing/ with colored_0, colored_1, disp_occ, disp_noc).
+defaults:
+  - /base/data@_here_  # val_split, limit, max_disp, the loader: the keys every dataset has
+  - _self_
 name: kitti2012  # registered dataset
 root: ${oc.env:REVLIGHT_DATA,data}/kitti2012  # dataset folder (REVLIGHT_DATA sets the parent)
 split: training  # the split a task reads
-val_split: null  # split validated on while training (null: none)
-limit: null  # read only the first N frames (null: all)
-max_disp: 192  # largest disparity of the dataset (matchers and networks default to it)
-loader:
-  batch_size: 2      # training batch
-  num_workers: 2     # loader processes
-  crop: [256, 512]   # random training crop [height, width]
-  flip_p: 0.5        # probability of the flip rule of the model trained on it
-  colour_p: 0.5      # probability of colour augmentation

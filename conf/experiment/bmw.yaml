@@ -1,12 +1,9 @@
 # @package _global_
 # Table 1, BM/W proxies. Paper (KITTI 2015): Noc density 12.3%, D1 1.33%.
 defaults:
-  - override /task: pipeline
+  - /base/experiment
   - override /matcher: bm
   - override /filter: wild
 experiment_name: bmw
 task:
   stages: [proxies]
-hydra:
-  run:
-    dir: outputs/experiments/${experiment_name}  # fixed: a rerun reuses the finished stages

@@ -1,7 +1,7 @@
 # @package _global_
 # Table 3, GWCNet trained on BM/W proxies.
 defaults:
-  - override /task: pipeline
+  - /base/experiment
   - override /backbone: gwcnet
   - override /matcher: bm
   - override /filter: wild
@@ -9,6 +9,3 @@ experiment_name: gwcnet_bmw
 task:
   stages: [proxies, train_stereo, evaluate]
   supervision: proxies
-hydra:
-  run:
-    dir: outputs/experiments/${experiment_name}  # fixed: a rerun reuses the finished stages

@@ -1,7 +1,7 @@
 # @package _global_
 # Table 3, GWCNet trained on MCN-BM/W-ARC proxies (the paper's method).
 defaults:
-  - override /task: pipeline
+  - /base/experiment
   - override /backbone: gwcnet
   - override /matcher: bm
   - override /filter: wild
@@ -10,6 +10,3 @@ experiment_name: gwcnet_mcn_bmw
 task:
   stages: [proxies, train_mcn, distill, train_stereo, evaluate]
   supervision: consensus
-hydra:
-  run:
-    dir: outputs/experiments/${experiment_name}  # fixed: a rerun reuses the finished stages

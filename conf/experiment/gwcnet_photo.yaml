@@ -1,12 +1,9 @@
 # @package _global_
 # Table 3, GWCNet trained on PHOTO: self-supervised by image reconstruction.
 defaults:
-  - override /task: pipeline
+  - /base/experiment
   - override /backbone: gwcnet
 experiment_name: gwcnet_photo
 task:
   stages: [train_stereo, evaluate]
   supervision: photo
-hydra:
-  run:
-    dir: outputs/experiments/${experiment_name}  # fixed: a rerun reuses the finished stages

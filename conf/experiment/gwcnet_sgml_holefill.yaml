@@ -1,7 +1,7 @@
 # @package _global_
 # Table 3, GWCNet trained on SGM/L proxies with hole filling.
 defaults:
-  - override /task: pipeline
+  - /base/experiment
   - override /backbone: gwcnet
   - override /matcher: sgm
   - override /filter: lrc
@@ -11,6 +11,3 @@ task:
   supervision: proxies
 proxy:
   holefill: true  # dense proxies
-hydra:
-  run:
-    dir: outputs/experiments/${experiment_name}  # fixed: a rerun reuses the finished stages

@@ -1,7 +1,7 @@
 # @package _global_
 # Table 3, iResNet trained on SGM/L proxies.
 defaults:
-  - override /task: pipeline
+  - /base/experiment
   - override /backbone: iresnet
   - override /matcher: sgm
   - override /filter: lrc
@@ -9,6 +9,3 @@ experiment_name: iresnet_sgml
 task:
   stages: [proxies, train_stereo, evaluate]
   supervision: proxies
-hydra:
-  run:
-    dir: outputs/experiments/${experiment_name}  # fixed: a rerun reuses the finished stages

@@ -1,13 +1,10 @@
 # @package _global_
 # Table 1, MCN-BM/W-ARC: random sampling, augmentation and consensus (ARC, the paper's method). Paper (KITTI 2015): Noc density 86.8%, D1 3.16%.
 defaults:
-  - override /task: pipeline
+  - /base/experiment
   - override /matcher: bm
   - override /filter: wild
   - override /consensus: arc
 experiment_name: mcn_bmw_arc
 task:
   stages: [proxies, train_mcn, distill]
-hydra:
-  run:
-    dir: outputs/experiments/${experiment_name}  # fixed: a rerun reuses the finished stages

@@ -1,13 +1,10 @@
 # @package _global_
 # Table 1, MCN-BM/W-R: one inference from a random subset (R).
 defaults:
-  - override /task: pipeline
+  - /base/experiment
   - override /matcher: bm
   - override /filter: wild
   - override /consensus: r
 experiment_name: mcn_bmw_r
 task:
   stages: [proxies, train_mcn, distill]
-hydra:
-  run:
-    dir: outputs/experiments/${experiment_name}  # fixed: a rerun reuses the finished stages

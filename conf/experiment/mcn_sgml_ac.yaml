@@ -1,13 +1,10 @@
 # @package _global_
 # Table 1, MCN-SGM/L-AC: augmentation and consensus over all of D' (AC).
 defaults:
-  - override /task: pipeline
+  - /base/experiment
   - override /matcher: sgm
   - override /filter: lrc
   - override /consensus: ac
 experiment_name: mcn_sgml_ac
 task:
   stages: [proxies, train_mcn, distill]
-hydra:
-  run:
-    dir: outputs/experiments/${experiment_name}  # fixed: a rerun reuses the finished stages

@@ -1,7 +1,7 @@
 # @package _global_
 # Table 1, MCN-SGM/L-RC: random sampling and consensus (RC).
 defaults:
-  - override /task: pipeline
+  - /base/experiment
   - override /matcher: sgm
   - override /filter: lrc
   - override /consensus: rc
@@ -10,6 +10,3 @@ task:
   stages: [proxies, train_mcn, distill]
 consensus:
   p: 0.005  # 1/200 input points for SGM/L proxies
-hydra:
-  run:
-    dir: outputs/experiments/${experiment_name}  # fixed: a rerun reuses the finished stages

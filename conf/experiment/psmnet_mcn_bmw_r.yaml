@@ -1,7 +1,7 @@
 # @package _global_
 # Table 3, PSMNet trained on MCN-BM/W-R proxies.
 defaults:
-  - override /task: pipeline
+  - /base/experiment
   - override /backbone: psmnet
   - override /matcher: bm
   - override /filter: wild
@@ -10,6 +10,3 @@ experiment_name: psmnet_mcn_bmw_r
 task:
   stages: [proxies, train_mcn, distill, train_stereo, evaluate]
   supervision: consensus
-hydra:
-  run:
-    dir: outputs/experiments/${experiment_name}  # fixed: a rerun reuses the finished stages

@@ -1,7 +1,7 @@
 # @package _global_
 # Table 3, PSMNet trained on MCN-SGM/L-R proxies.
 defaults:
-  - override /task: pipeline
+  - /base/experiment
   - override /backbone: psmnet
   - override /matcher: sgm
   - override /filter: lrc
@@ -12,6 +12,3 @@ task:
   supervision: consensus
 consensus:
   p: 0.005  # 1/200 input points for SGM/L proxies
-hydra:
-  run:
-    dir: outputs/experiments/${experiment_name}  # fixed: a rerun reuses the finished stages

@@ -1,7 +1,7 @@
 # @package _global_
 # Table 3, PSMNet trained on SGM/L proxies. Paper (KITTI 2015): D1-all 5.61%.
 defaults:
-  - override /task: pipeline
+  - /base/experiment
   - override /backbone: psmnet
   - override /matcher: sgm
   - override /filter: lrc
@@ -9,6 +9,3 @@ experiment_name: psmnet_sgml
 task:
   stages: [proxies, train_stereo, evaluate]
   supervision: proxies
-hydra:
-  run:
-    dir: outputs/experiments/${experiment_name}  # fixed: a rerun reuses the finished stages

@@ -1,12 +1,9 @@
 # @package _global_
 # Table 1, SGM/L proxies. Paper (KITTI 2015): Noc density 86.5%, D1 3.99%.
 defaults:
-  - override /task: pipeline
+  - /base/experiment
   - override /matcher: sgm
   - override /filter: lrc
 experiment_name: sgml
 task:
   stages: [proxies]
-hydra:
-  run:
-    dir: outputs/experiments/${experiment_name}  # fixed: a rerun reuses the finished stages

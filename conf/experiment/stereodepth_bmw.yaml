@@ -1,7 +1,7 @@
 # @package _global_
 # Table 3, Stereodepth trained on BM/W proxies.
 defaults:
-  - override /task: pipeline
+  - /base/experiment
   - override /backbone: stereodepth
   - override /matcher: bm
   - override /filter: wild
@@ -9,6 +9,3 @@ experiment_name: stereodepth_bmw
 task:
   stages: [proxies, train_stereo, evaluate]
   supervision: proxies
-hydra:
-  run:
-    dir: outputs/experiments/${experiment_name}  # fixed: a rerun reuses the finished stages

@@ -1,7 +1,7 @@
 # @package _global_
 # Table 3, Stereodepth trained on MCN-BM/W-ARC proxies (the paper's method). Paper (KITTI 2015): D1-all 4.39%.
 defaults:
-  - override /task: pipeline
+  - /base/experiment
   - override /backbone: stereodepth
   - override /matcher: bm
   - override /filter: wild
@@ -10,6 +10,3 @@ experiment_name: stereodepth_mcn_bmw
 task:
   stages: [proxies, train_mcn, distill, train_stereo, evaluate]
   supervision: consensus
-hydra:
-  run:
-    dir: outputs/experiments/${experiment_name}  # fixed: a rerun reuses the finished stages

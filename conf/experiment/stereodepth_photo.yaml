@@ -1,12 +1,9 @@
 # @package _global_
 # Table 3, Stereodepth trained on PHOTO: self-supervised by image reconstruction. Paper (KITTI 2015): D1-all 7.12%.
 defaults:
-  - override /task: pipeline
+  - /base/experiment
   - override /backbone: stereodepth
 experiment_name: stereodepth_photo
 task:
   stages: [train_stereo, evaluate]
   supervision: photo
-hydra:
-  run:
-    dir: outputs/experiments/${experiment_name}  # fixed: a rerun reuses the finished stages

@@ -9,7 +9,7 @@ flip_p: 0.25         # probability of a right-view sample (views=authors) or of 
 batch_size: null     # training batch (null: data.loader.batch_size)
 crop: null           # training crop [height, width], multiples of 64 (null: data.loader.crop)
 lr: 1.0e-4           # Adam's learning rate (the authors' code)
-lr_milestones: [0.6, 0.8]  # the rate is multiplied by lr_factor at these shares of the run
+lr_shares: [0.6, 0.8]  # shares of the run's steps at which the rate is multiplied by lr_factor (the stereo training's task.lr_milestones are epochs)
 lr_factor: 0.5       # halved at each milestone
 photo_weight: 1.0    # weight of image reconstruction (0: proxies only)
 smooth_weight: 0.01  # weight of edge-aware smoothness

@@ -54,7 +54,9 @@ class StereoModule(L.LightningModule):
         loss: the loss config (default ``{"name": "proxy"}``).
         proxy: the proxy source config, used for batches without a ``proxy`` (None: such a
             batch is an error, unless the loss needs no target).
-        lr, lr_milestones, lr_factor: the rate and the ``multistep`` schedule (epochs).
+        lr, lr_milestones, lr_factor: the rate and the ``multistep`` schedule: multiplied
+            by ``lr_factor`` after each of ``lr_milestones``, epochs (the MCN's
+            ``lr_shares`` are shares of its run).
         optimizer, scheduler: the ``optimizer`` and ``scheduler`` configs (None: Adam and
             ``multistep``, the authors'; see :mod:`revlight.optim`).
     """

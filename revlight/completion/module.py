@@ -21,8 +21,9 @@ samples; see :mod:`revlight.data.augment`) and mirrored pairs match their other 
 x + d: the warps turn the other way.
 
 Adam (``lr`` 1e-4 as in the code) with the rate multiplied by ``lr_factor`` (0.5: halved) at
-each of ``lr_milestones``, fractions of the run's total steps (the code halves at chosen
-steps; fractions carry over to any schedule length). Validation runs one inference per frame
+each of ``lr_shares``, shares of the run's total steps (the code halves at chosen steps;
+shares carry over to any schedule length; the stereo training's ``lr_milestones`` are
+epochs). Validation runs one inference per frame
 (input points drawn with ``val_p``) and reports its accuracy against the ground truth.
 """
 
@@ -59,7 +60,8 @@ class MCNModule(L.LightningModule):
             only, so checkpoints reload).
         p: probability of each proxy point being an input point (the paper: 1/1000).
         random_sampling: R; False feeds all of D' as input.
-        lr, lr_milestones, lr_factor: Adam's rate and its step schedule.
+        lr, lr_shares, lr_factor: Adam's rate and its step schedule: multiplied by
+            ``lr_factor`` at each of ``lr_shares`` of the run's steps.
         photo_weight, smooth_weight: weights of reconstruction and smoothness.
         berhu_c: berHu's ``c`` as a share of the batch's largest error.
         berhu_max: where that largest error is taken: ``"all"`` pixels (the code) or the
@@ -78,7 +80,7 @@ class MCNModule(L.LightningModule):
         p: float = 0.001,
         random_sampling: bool = True,
         lr: float = 1e-4,
-        lr_milestones: tuple[float, ...] = (0.6, 0.8),
+        lr_shares: tuple[float, ...] = (0.6, 0.8),
         lr_factor: float = 0.5,
         photo_weight: float = 1.0,
         smooth_weight: float = 0.01,
@@ -202,11 +204,11 @@ class MCNModule(L.LightningModule):
         log_validation(self, self.val_metrics, VAL_KEYS)
 
     def configure_optimizers(self) -> Any:
-        from revlight.optim import configure
+        from revlight.optim import configure, steps_at_shares
 
         hp = self.hparams
         total = max(int(self.trainer.estimated_stepping_batches), 1)
-        milestones = sorted({max(1, int(round(f * total))) for f in hp.lr_milestones})
+        milestones = steps_at_shares(hp.lr_shares, total)
         return configure(self.net.parameters(), hp.lr, hp.get("optimizer"), hp.get("scheduler"),
                          milestones=milestones, factor=hp.lr_factor, milestone_interval="step",
                          total_steps=total)

@@ -2,16 +2,26 @@
 
 Stages, in data-flow order: ``proxies`` -> ``train_mcn`` -> ``distill`` -> ``train_stereo``
 -> ``evaluate`` (an experiment lists any subset, e.g. a prefix for Table 1's proxy rows).
-Each runs the task of the same name on the composed config with
+:data:`STAGES` is their table: for each, the task it runs, the config keys its cache key
+hashes, its inputs (which earlier stage's output feeds which of its config keys, and when),
+the config group options it runs with, and its outputs. Each stage runs its task on the
+composed config with
 
-- ``task`` replaced by that task's own settings (``conf/task/<stage>.yaml``),
+- ``task`` replaced by that task's own settings (``task=<stage>`` as Hydra composes it, from
+  revlight's ``conf/task/`` or a plugin's),
 - the experiment's ``task.settings.<stage>`` merged in (a part of the whole config, such as
   ``{trainer: {max_steps: 800}}`` or ``{data: {split: testing}}``; its ``task`` part sets the
-  stage's task settings),
-- its inputs wired from the stages before it (``proxies``, ``ckpt``),
+  stage's task settings; the defaults read the ``schedule`` group),
+- its inputs wired from the stages before it (``proxies``, ``ckpt``, ``task.proxies_right``),
 - ``output_dir`` = ``<cache>/<stage>-<key>``, where ``key`` hashes the parts of the config
   the stage reads and the keys of the stages it reads from, and ``<cache>`` is
   ``task.cache_dir`` (default: the pipeline's ``output_dir``).
+
+Right-view labels are wired as the authors' code trains: an output that a stage writes only
+when asked (``proxies_right/`` and ``consensus_right/``, under ``task.right``) is asked for
+when a later stage reads it: the MCN's right-view samples (``task.views=authors``) read the
+right-view proxies, and the stereo network's flip-and-swap reads the right-view consensus,
+which distill computes from the right-view proxies.
 
 Experiments that share a ``task.cache_dir`` share their common stages: ``psmnet_mcn_bmw`` and
 ``stereodepth_mcn_bmw`` then compute the proxies, the MCN and the consensus once. A stage runs
@@ -34,7 +44,10 @@ evaluation's table is printed and written to ``<output_dir>/metrics.json`` and `
 from __future__ import annotations
 
 import contextlib
+import copy
+import dataclasses
 import fcntl
+import functools
 import hashlib
 import json
 import logging
@@ -50,66 +63,282 @@ from revlight.tasks.common import output_dir, write_metrics
 
 log = logging.getLogger("revlight")
 
-STAGES = ("proxies", "train_mcn", "distill", "train_stereo", "evaluate")
-#: The top-level config keys each stage reads (besides its task settings and its inputs).
-READS = {
-    "proxies": ("data", "proxy", "seed"),
-    "train_mcn": ("data", "completion", "trainer", "seed"),
-    "distill": ("data", "consensus", "seed"),
-    "train_stereo": ("data", "backbone", "loss", "trainer", "seed"),
-    "evaluate": ("data",),
-}
-#: What ``train_stereo`` learns from: ``consensus`` (distill's output), ``proxies`` (the
-#: proxies stage's), or a source computed per batch (``lidar``, ``gt``), or none (``photo``).
+
+@dataclasses.dataclass(frozen=True)
+class Output:
+    """A file or folder a stage writes in its folder.
+
+    Attributes:
+        path: its path inside the stage's folder.
+        switch: the stage's config key that turns it on (``task.right``), set true by the
+            pipeline when a later stage reads it; None: always written.
+    """
+
+    path: str
+    switch: str | None = None
+
+
+@dataclasses.dataclass(frozen=True)
+class Input:
+    """An earlier stage's output, given to a stage as the value of one of its config keys.
+
+    Attributes:
+        key: the config key set to the output's path (``proxies``, ``ckpt``,
+            ``task.proxies_right``); null where the input is not wired.
+        stage: the earlier stage that writes it.
+        output: its path in that stage's folder (one of that stage's ``outputs``).
+        when: the condition under which it is wired (None: always), ``KEY=VALUE``: see
+            :func:`holds`.
+    """
+
+    key: str
+    stage: str
+    output: str
+    when: str | None = None
+
+
+@dataclasses.dataclass(frozen=True)
+class Choice:
+    """A config group option a stage runs with instead of the pipeline's, under a condition
+    (``when``, as :class:`Input`'s); the group then joins the keys the stage's key hashes."""
+
+    group: str
+    option: str
+    when: str | None = None
+
+
+@dataclasses.dataclass(frozen=True)
+class Stage:
+    """One row of the stage table.
+
+    Attributes:
+        task: the registered task it runs, with that task's own settings (``task=<task>``).
+        reads: the top-level config keys its cache key hashes, besides ``task``, the groups
+            of its choices and the keys of the stages it reads from.
+        inputs: the earlier stages' outputs it is given.
+        outputs: what it writes in its folder.
+        choices: config group options it runs with, under conditions.
+        clears: top-level keys set to null (paths the pipeline's own config may hold that the
+            task would read instead of its inputs).
+        data_from: a top-level key naming a ``data`` option that replaces ``data`` where set
+            (``test_data``), the stage's ``task.settings`` ``data`` part then left out.
+        train_frames: whether it reads only the first ``schedule.train_frames`` frames of the
+            dataset (where the schedule sets it and ``data.limit`` does not).
+        scored: the row its result names in the final table where it is scored against ground
+            truth (None: no row).
+    """
+
+    task: str
+    reads: tuple[str, ...]
+    inputs: tuple[Input, ...] = ()
+    outputs: tuple[Output, ...] = ()
+    choices: tuple[Choice, ...] = ()
+    clears: tuple[str, ...] = ()
+    data_from: str | None = None
+    train_frames: bool = False
+    scored: str | None = None
+
+    def output(self, path: str) -> Output:
+        for output in self.outputs:
+            if output.path == path:
+                return output
+        raise KeyError(f"stage of task {self.task} writes no {path}")
+
+
+#: What ``train_stereo`` learns from (``task.supervision``): ``consensus`` (distill's output),
+#: ``proxies`` (the proxies stage's), a source computed per batch (``lidar``,
+#: ``lidar_filtered``, ``gt``: the ``proxy`` group's option of that name), or none (``photo``:
+#: the ``loss`` group's ``photo``).
 SUPERVISION = ("consensus", "proxies", "lidar", "lidar_filtered", "gt", "photo")
+_CONSENSUS, _PROXIES = "pipeline.supervision=consensus", "pipeline.supervision=proxies"
+
+#: The stages, in data-flow order.
+STAGES: dict[str, Stage] = {
+    "proxies": Stage(
+        task="proxies",
+        reads=("data", "proxy", "seed"),
+        outputs=(Output("proxies"), Output("proxies_right", switch="task.right"),
+                 Output("metrics.json")),
+        train_frames=True,
+        scored="proxies (training split)",
+    ),
+    "train_mcn": Stage(
+        task="train_mcn",
+        reads=("data", "completion", "trainer", "seed"),
+        inputs=(Input("proxies", "proxies", "proxies"),
+                # the authors' right-view samples learn from the right-view proxies
+                Input("task.proxies_right", "proxies", "proxies_right", when="task.views=authors")),
+        outputs=(Output("checkpoints/last.ckpt"),),
+        train_frames=True,
+    ),
+    "distill": Stage(
+        task="distill",
+        reads=("data", "consensus", "seed"),
+        inputs=(Input("proxies", "proxies", "proxies"),
+                Input("ckpt", "train_mcn", "checkpoints/last.ckpt"),
+                # the right view's consensus, where a later stage reads it, from its proxies
+                Input("task.proxies_right", "proxies", "proxies_right", when="task.right=true")),
+        outputs=(Output("consensus"), Output("consensus_right", switch="task.right"),
+                 Output("variance"), Output("metrics.json")),
+        train_frames=True,
+        scored="consensus (training split)",
+    ),
+    "train_stereo": Stage(
+        task="train_stereo",
+        reads=("data", "backbone", "loss", "trainer", "seed"),
+        inputs=(Input("proxies", "distill", "consensus", when=_CONSENSUS),
+                Input("task.proxies_right", "distill", "consensus_right", when=_CONSENSUS),
+                Input("proxies", "proxies", "proxies", when=_PROXIES),
+                Input("task.proxies_right", "proxies", "proxies_right", when=_PROXIES)),
+        choices=(Choice("proxy", "lidar", when="pipeline.supervision=lidar"),
+                 Choice("proxy", "lidar_filtered", when="pipeline.supervision=lidar_filtered"),
+                 Choice("proxy", "gt", when="pipeline.supervision=gt"),
+                 Choice("loss", "photo", when="pipeline.supervision=photo")),
+        outputs=(Output("checkpoints/last.ckpt"),),
+        train_frames=True,
+    ),
+    "evaluate": Stage(
+        task="evaluate",
+        reads=("data",),
+        inputs=(Input("ckpt", "train_stereo", "checkpoints/last.ckpt"),),
+        outputs=(Output("metrics.json"), Output("metrics.md"), Output("predictions")),
+        clears=("predictions",),
+        data_from="test_data",
+        scored="stereo network (evaluation split)",
+    ),
+}
 STAGE_FILE = "stage.json"
 
 
-def task_settings(stage: str) -> DictConfig:
-    """A task's own settings, ``conf/task/<stage>.yaml``."""
-    return _group_config("task", stage)
+def holds(when: str | None, pipeline_task: Any, stage_cfg: Any) -> bool:
+    """Whether a table condition holds: None always does; ``KEY=VALUE`` compares the value of
+    ``KEY`` in the stage's config (``task.views``), or in the pipeline's own task settings for
+    ``pipeline.KEY`` (``pipeline.supervision``), with ``VALUE`` as text (``true``, ``authors``)."""
+    if when is None:
+        return True
+    key, _, value = when.partition("=")
+    if key.startswith("pipeline."):
+        actual = OmegaConf.select(pipeline_task, key[len("pipeline."):])
+    else:
+        actual = OmegaConf.select(stage_cfg, key)
+    return str(actual).lower() == value.lower()
+
+
+def compose_option(group: str, option: str) -> dict[str, Any]:
+    """Option ``option`` of config group ``group`` as ``python -m revlight group=option``
+    composes it (its defaults list included), from revlight's configs or a plugin's ``conf/``;
+    interpolations are kept, to resolve in the config the option joins.
+
+    Raises:
+        ValueError: no such option, with the options there are.
+    """
+    from revlight import plugins
+    from revlight._hydra import install_search_path
+
+    install_search_path()
+    dirs = tuple(str(conf) for _, conf in plugins.conf_dirs())
+    return copy.deepcopy(_composed(group, option, dirs))
+
+
+@functools.lru_cache(maxsize=None)
+def _composed(group: str, option: str, plugin_dirs: tuple[str, ...]) -> dict[str, Any]:
+    """:func:`compose_option`, once per search path (``plugin_dirs``: the plugins' folders)."""
+    from hydra import version
+    from hydra._internal.config_loader_impl import ConfigLoaderImpl
+    from hydra._internal.utils import create_config_search_path
+    from hydra.errors import HydraException
+    from hydra.types import RunMode
+
+    from revlight.app import CONFIG_MODULE, CONFIG_NAME, VERSION_BASE
+
+    # Hydra's own loader over the app's search path, apart from Hydra's global state (which
+    # the app holds while it runs this task)
+    version.setbase(VERSION_BASE)
+    loader = ConfigLoaderImpl(config_search_path=create_config_search_path(f"pkg://{CONFIG_MODULE}"))
+    try:
+        cfg = loader.load_configuration(CONFIG_NAME, [f"{group}={option}"], RunMode.RUN,
+                                        from_shell=False)
+    except HydraException as exc:
+        raise ValueError(f"{group}={option}: {exc}") from exc
+    return OmegaConf.to_container(OmegaConf.select(cfg, group.replace("/", ".")), resolve=False)
 
 
 def stage_config(cfg: DictConfig, stage: str, settings: dict[str, Any]) -> DictConfig:
-    """The config a stage's task runs with (before its inputs and output_dir are set).
-
-    The ``evaluate`` stage reads the dataset config ``test_data`` names, when set (the
-    cross-dataset experiments), instead of ``data``. The other stages read the first
-    ``data.schedule.train_frames`` frames of the training split, where the schedule says so
-    and ``data.limit`` does not.
-    """
+    """The config a stage's task runs with (before its inputs and output_dir are set): the
+    pipeline's, its task settings, the stage's table row (``data_from``, ``train_frames``,
+    ``choices``) and ``settings`` (its part of ``task.settings``)."""
+    row = STAGES[stage]
     node = OmegaConf.to_container(cfg, resolve=False)
     node.pop("hydra", None)
-    node["task"] = OmegaConf.to_container(task_settings(stage), resolve=False)
-    if stage == "evaluate" and cfg.get("test_data"):
-        node["data"] = OmegaConf.to_container(_group_config("data", str(cfg.test_data)), resolve=False)
-        settings = {k: v for k, v in (settings or {}).items() if k != "data"}
-    frames = OmegaConf.select(cfg, "data.schedule.train_frames")
-    if stage != "evaluate" and frames is not None and node["data"].get("limit") is None:
+    node["task"] = compose_option("task", row.task)
+    settings = dict(settings or {})
+    if row.data_from and cfg.get(row.data_from):
+        node["data"] = compose_option("data", str(cfg[row.data_from]))
+        settings.pop("data", None)
+    frames = OmegaConf.select(cfg, "schedule.train_frames")
+    if row.train_frames and frames is not None and node["data"].get("limit") is None:
         node["data"]["limit"] = int(frames)  # the schedule's share of the training split
+    for key in row.clears:
+        node[key] = None
     out = OmegaConf.create(node)
     if settings:
         OmegaConf.set_struct(out, False)
         out = OmegaConf.merge(out, settings)
+    for choice in row.choices:
+        if holds(choice.when, cfg.task, out):
+            out[choice.group] = compose_option(choice.group, choice.option)
     return out
 
 
-def stage_key(stage_cfg: DictConfig, stage: str, upstream: dict[str, str]) -> str:
-    """A short hash of what the stage reads: its task settings, the keys it reads, and the
-    keys of the stages it reads from."""
+def stage_key(stage_cfg: DictConfig, stage: str, upstream: dict[str, str],
+              groups: tuple[str, ...] = ()) -> str:
+    """A short hash of what the stage reads: its task settings, the keys it reads (its row's
+    ``reads`` and ``groups``), and the keys of the stages it reads from."""
     resolved = OmegaConf.to_container(stage_cfg, resolve=True)
-    reads = {k: resolved.get(k) for k in READS[stage]}
+    reads = {k: resolved.get(k) for k in (*STAGES[stage].reads, *groups)}
     if isinstance(reads.get("data"), dict):
-        # The schedule reaches a stage through its settings (trainer, task, data.limit), and
-        # the scale through the components' configs, all hashed resolved: an entry for
-        # other stages changes nothing here.
-        reads["data"] = {k: v for k, v in reads["data"].items() if k not in ("schedule", "scale")}
+        # The scale reaches a stage through the components' configs and the schedule through
+        # its settings (trainer, task, data.limit), both hashed resolved.
+        reads["data"] = {k: v for k, v in reads["data"].items() if k != "scale"}
     reads["task"] = resolved["task"]
-    if stage == "train_stereo" and resolved.get("proxies") is None:
-        reads["proxy"] = resolved.get("proxy")
     blob = json.dumps({"stage": stage, "reads": reads, "upstream": upstream}, sort_keys=True,
                       default=str)
     return hashlib.sha256(blob.encode()).hexdigest()[:10]
+
+
+def wire(cfg: DictConfig, stages: list[str]) -> tuple[dict[str, DictConfig], dict[str, list[Input]]]:
+    """Each stage's config and the inputs wired to it, from the table.
+
+    Later stages come first: an input that reads a switched output (``proxies_right``) turns
+    the switch on in the stage that writes it, where it may make a condition of that stage's
+    own inputs hold (distill's right view reads the right-view proxies).
+
+    Raises:
+        ValueError: an input from a stage that is not in ``stages``.
+    """
+    settings = OmegaConf.to_container(cfg.task.get("settings") or {}, resolve=False)
+    configs = {s: stage_config(cfg, s, settings.get(s) or {}) for s in stages}
+    wired: dict[str, list[Input]] = {}
+    for stage in reversed(stages):
+        wired[stage] = [i for i in STAGES[stage].inputs if holds(i.when, cfg.task, configs[stage])]
+        for given in wired[stage]:
+            if given.stage not in configs:
+                raise ValueError(f"pipeline stage '{stage}' needs the '{given.stage}' stage "
+                                 f"before it; add it to task.stages")
+            switch = STAGES[given.stage].output(given.output).switch
+            if switch is not None:
+                OmegaConf.update(configs[given.stage], switch, True, force_add=True)
+    return configs, wired
+
+
+def check_moved_keys(cfg: DictConfig) -> None:
+    """Refuse the keys that moved, naming where they went."""
+    moved = OmegaConf.select(cfg, "data.schedule")
+    if moved is not None:
+        example = next(iter(moved), "mcn_steps") if isinstance(moved, DictConfig) else "mcn_steps"
+        raise ValueError(f"data.schedule is now the schedule group: write schedule.{example}=... "
+                         f"instead of data.schedule.{example}=... (schedule=paper, synth, "
+                         f"kitti_raw picks a whole schedule; conf/schedule/)")
 
 
 def pipeline(cfg: Any) -> dict[str, Any]:
@@ -117,6 +346,7 @@ def pipeline(cfg: Any) -> dict[str, Any]:
     from revlight.app import run
     from revlight.metrics import metrics_table
 
+    check_moved_keys(cfg)
     out = output_dir(cfg)
     cache = Path(cfg.task.get("cache_dir") or out)
     cache.mkdir(parents=True, exist_ok=True)
@@ -128,52 +358,21 @@ def pipeline(cfg: Any) -> dict[str, Any]:
     supervision = str(cfg.task.supervision)
     if supervision not in SUPERVISION:
         raise ValueError(f"unknown supervision '{supervision}'; known: {', '.join(SUPERVISION)}")
-    all_settings = OmegaConf.to_container(cfg.task.get("settings") or {}, resolve=False)
+    configs, wired = wire(cfg, stages)
     keys: dict[str, str] = {}
     folders: dict[str, Path] = {}
     results: dict[str, Any] = {}
-    # Right-view labels, as the authors' code trains: the MCN's right-view samples (its
-    # views=authors), and the stereo network's flip-and-swap on right-view proxies or
-    # right-view consensus (distilled from the right-view proxies).
-    right_views = "train_mcn" in stages and str(OmegaConf.select(stage_config(
-        cfg, "train_mcn", all_settings.get("train_mcn") or {}), "task.views",
-        default="mirror")) == "authors"
-    stereo_right = "train_stereo" in stages and supervision in ("consensus", "proxies")
     for stage in stages:
-        scfg = stage_config(cfg, stage, all_settings.get(stage) or {})
+        row, scfg = STAGES[stage], configs[stage]
+        for key in {given.key for given in row.inputs}:
+            OmegaConf.update(scfg, key, None, force_add=True)  # unwired inputs: none
         upstream: dict[str, str] = {}
-        if stage == "proxies" and (right_views or stereo_right):
-            scfg.task.right = True
-        if stage == "train_mcn" and right_views:
-            scfg.task.proxies_right = str(_folder(folders, "proxies", stage) / "proxies_right")
-        if stage == "distill" and stereo_right and supervision == "consensus":
-            scfg.task.right = True
-            scfg.task.proxies_right = str(_folder(folders, "proxies", stage) / "proxies_right")
-        if stage == "train_stereo" and stereo_right:
-            source = ("distill", "consensus_right") if supervision == "consensus" else (
-                "proxies", "proxies_right")
-            scfg.task.proxies_right = str(_folder(folders, source[0], stage) / source[1])
-        if stage in ("train_mcn", "distill") or (stage == "train_stereo" and supervision in ("consensus", "proxies")):
-            upstream["proxies"] = _need(keys, "proxies", stage)
-            scfg.proxies = str(folders["proxies"] / "proxies")
-        if stage == "distill":
-            upstream["train_mcn"] = _need(keys, "train_mcn", stage)
-            scfg.ckpt = str(folders["train_mcn"] / "checkpoints" / "last.ckpt")
-        if stage == "train_stereo":
-            if supervision == "consensus":
-                upstream["distill"] = _need(keys, "distill", stage)
-                scfg.proxies = str(folders["distill"] / "consensus")
-            elif supervision in ("lidar", "lidar_filtered", "gt"):
-                scfg.proxies = None
-                scfg.proxy = _group_config("proxy", supervision)  # its ${matcher} resolves in scfg
-            elif supervision == "photo":
-                scfg.proxies = None
-                scfg.loss = _group_config("loss", "photo")
-        if stage == "evaluate":
-            upstream["train_stereo"] = _need(keys, "train_stereo", stage)
-            scfg.ckpt = str(folders["train_stereo"] / "checkpoints" / "last.ckpt")
-            scfg.predictions = None
-        key = stage_key(scfg, stage, upstream)
+        for given in wired[stage]:
+            upstream[given.stage] = keys[given.stage]
+            OmegaConf.update(scfg, given.key, str(folders[given.stage] / given.output),
+                             force_add=True)
+        groups = tuple(c.group for c in row.choices if holds(c.when, cfg.task, scfg))
+        key = stage_key(scfg, stage, upstream, groups)
         folder = cache / f"{stage}-{key}"
         keys[stage], folders[stage] = key, folder
         scfg.output_dir = str(folder)
@@ -183,8 +382,8 @@ def pipeline(cfg: Any) -> dict[str, Any]:
         return None
     atomic_write_text(out / "stages.json", json.dumps(
         {s: {"folder": str(folders[s]), "key": keys[s]} for s in stages}, indent=2) + "\n")
-    final = next((results[s] for s in ("evaluate", "distill", "proxies") if isinstance(results.get(s), dict)
-                  and "noc" in results[s]), None)
+    final = next((results[s] for s in reversed(stages) if STAGES[s].scored
+                  and isinstance(results.get(s), dict) and "noc" in results[s]), None)
     if final is not None:
         table = metrics_table(final)
         summary = stage_summary(results, stages)
@@ -196,22 +395,17 @@ def pipeline(cfg: Any) -> dict[str, Any]:
     return {"stages": {s: str(folders[s]) for s in stages}, "metrics": final}
 
 
-#: The stages whose results are scored against ground truth, and what each row names.
-SCORED = {"proxies": "proxies (training split)", "distill": "consensus (training split)",
-          "evaluate": "stereo network (evaluation split)"}
-
-
 def stage_summary(results: dict[str, Any], stages: list[str]) -> str:
     """A markdown table of the scored stages' Noc density, D1 and EPE (and All D1): the
     proxies and consensus the network learnt from beside its own score; empty when no stage
     was scored (a split without ground truth)."""
     rows = []
     for stage in stages:
-        result = results.get(stage)
-        if stage in SCORED and isinstance(result, dict) and "noc" in result:
+        result, name = results.get(stage), STAGES[stage].scored
+        if name and isinstance(result, dict) and "noc" in result:
             noc, all_ = result["noc"], result.get("all", {})
             cells = [noc.get("density"), noc.get("d1"), noc.get("epe"), all_.get("d1")]
-            rows.append(f"| {SCORED[stage]} | " + " | ".join(
+            rows.append(f"| {name} | " + " | ".join(
                 "-" if v is None else f"{float(v):.2f}" for v in cells) + " |")
     if not rows:
         return ""
@@ -263,29 +457,3 @@ def _locked(path: Path) -> Iterator[None]:
             yield
         finally:
             fcntl.flock(handle, fcntl.LOCK_UN)
-
-
-def _folder(folders: dict[str, Path], stage: str, by: str) -> Path:
-    if stage not in folders:
-        raise ValueError(f"pipeline stage '{by}' needs the '{stage}' stage before it; add it to "
-                         f"task.stages")
-    return folders[stage]
-
-
-def _need(keys: dict[str, str], stage: str, by: str) -> str:
-    if stage not in keys:
-        raise ValueError(f"pipeline stage '{by}' needs the '{stage}' stage before it; add it to "
-                         f"task.stages")
-    return keys[stage]
-
-
-def _group_config(group: str, name: str) -> DictConfig:
-    """Option ``name`` of config group ``group`` (revlight's own, or a plugin's conf/)."""
-    import revlight.conf
-    from revlight import plugins
-
-    for root in [Path(revlight.conf.__file__).parent] + [conf for _, conf in plugins.conf_dirs()]:
-        path = Path(root) / group / f"{name}.yaml"
-        if path.is_file():
-            return OmegaConf.load(path)
-    raise ValueError(f"no {group} config '{name}'")

@@ -67,11 +67,14 @@ def train_mcn(cfg: Any) -> dict[str, Any]:
         raise DataError(Path(str(proxies)), "task.views=authors trains on right-view samples "
                         "and needs their proxies: set task.proxies_right=DIR (task=proxies "
                         "task.right=true writes proxies_right/), or task.views=mirror")
+    if t.get("lr_milestones") is not None:  # the stereo training's key, in epochs
+        raise ValueError("the MCN's rate steps at task.lr_shares (shares of the run's steps); "
+                         "task.lr_milestones (epochs) is the stereo training's")
     L.seed_everything(int(cfg.seed), workers=True, verbose=False)
     module = MCNModule(
         completion=container(cfg.completion),
         p=float(t.p), random_sampling=bool(t.random_sampling), lr=float(t.lr),
-        lr_milestones=tuple(float(m) for m in t.lr_milestones), lr_factor=float(t.lr_factor),
+        lr_shares=tuple(float(m) for m in t.lr_shares), lr_factor=float(t.lr_factor),
         photo_weight=float(t.photo_weight), smooth_weight=float(t.smooth_weight),
         berhu_max=str(t.get("berhu_max", "all")), smoothness=str(t.get("smoothness", "raw")),
         right_proxy=bool(t.get("right_proxy", True)), val_p=float(t.val_p),

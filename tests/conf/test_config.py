@@ -15,7 +15,10 @@ from revlight.loggers import build_logger
 from revlight.registry import KINDS, check_arguments, registry
 
 CONF = Path(__file__).resolve().parents[2] / "conf"
-NOT_KINDS = {"trainer", "logger", "experiment", "data", "callbacks", "optimizer", "scheduler"}
+NOT_KINDS = {"trainer", "logger", "experiment", "data", "callbacks", "optimizer", "scheduler",
+             "schedule"}
+#: Folders of conf/ that hold what a group's options share, not options (tests/conf/test_bases.py).
+BASES = {"base"}
 
 
 def config_options() -> list[tuple[str, str]]:
@@ -26,6 +29,8 @@ def config_options() -> list[tuple[str, str]]:
         for path in root.glob("*/**/*.yaml"):
             group = path.parent.relative_to(root).as_posix()
             if group.startswith("hydra/"):  # Hydra's own groups (launchers): test_sweeps.py
+                continue
+            if group.split("/")[0] in BASES:
                 continue
             options.add((group, path.stem))
     return sorted(options)
@@ -93,6 +98,8 @@ def test_option_composes_and_names_a_component(group, option, tmp_path):
 
         built = build_callbacks(node, tmp_path, 10, validates=True, has_logger=True)
         assert len(built) >= 2  # the progress bar and last.ckpt at least
+    elif group == "schedule":  # every option is a whole schedule, of the keys the pipeline reads
+        assert set(node) == set(revlight.compose(["schedule=paper"]).schedule)
     elif group == "data":
         # The dataset's arguments are its constructor's, and the loader's are the
         # DataModule's; nothing is read (the data need not be there).

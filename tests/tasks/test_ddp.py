@@ -166,8 +166,8 @@ def test_ddp_pipeline_runs_every_stage_in_both_processes(tmp_path):
     done = cli("+experiment=stereodepth_mcn_bmw", f"data.root={tmp_path / 'synth'}",
                "data.n_train=4", "data.n_test=1", "data.height=64", "data.width=128",
                "data.loader.num_workers=0", "data.loader.crop=[64,128]", "data.max_disp=48",
-               "matcher.max_disp=48", "data.schedule.mcn_steps=1", "data.schedule.mcn_width=0.25",
-               "data.schedule.stereo_steps=1", "data.schedule.stereo_crop=null", "consensus.n=2",
+               "matcher.max_disp=48", "schedule.mcn_steps=1", "schedule.mcn_width=0.25",
+               "schedule.stereo_steps=1", "schedule.stereo_crop=null", "consensus.n=2",
                "logger=none", "test_data=null", *DDP, f"output_dir={out}")
     stages = json.loads((out / "stages.json").read_text())
     assert list(stages) == ["proxies", "train_mcn", "distill", "train_stereo", "evaluate"]

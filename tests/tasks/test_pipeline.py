@@ -19,8 +19,8 @@ def fast(root, out):
     """Tiny synthetic data and a fast-dev schedule."""
     return [f"data.root={root}", "data.n_train=2", "data.n_test=1", "data.height=64",
             "data.width=128", "data.loader.num_workers=0", "data.loader.crop=[64,128]",
-            "data.max_disp=48", "data.schedule.mcn_steps=1", "data.schedule.mcn_width=0.25",
-            "data.schedule.stereo_steps=1", "data.schedule.stereo_crop=null", "consensus.n=2", "matcher.max_disp=48",
+            "data.max_disp=48", "schedule.mcn_steps=1", "schedule.mcn_width=0.25",
+            "schedule.stereo_steps=1", "schedule.stereo_crop=null", "consensus.n=2", "matcher.max_disp=48",
             "trainer.accelerator=cpu", "logger=none", "test_data=null", f"output_dir={out}"]
 
 
@@ -66,7 +66,7 @@ def test_rerun_reuses_and_a_change_reruns_only_what_depends_on_it(tmp_path):
     scaled = run(revlight.compose([*base, "data.scale.gamma=2.0"]))
     assert scaled["stages"] == changed["stages"]
     # a schedule entry reaches only the stage it sets
-    longer = run(revlight.compose([*base, "data.schedule.stereo_steps=2"]))
+    longer = run(revlight.compose([*base, "schedule.stereo_steps=2"]))
     for stage in ("proxies", "train_mcn", "distill"):
         assert longer["stages"][stage] == first["stages"][stage]
     assert longer["stages"]["train_stereo"] != first["stages"]["train_stereo"]
