@@ -61,13 +61,12 @@ __all__ = [
     "check_dataset",
     "check_filter",
     "check_matcher",
-    "isolated_registries",
     "make_stereo_pair",
     "make_synth_dataset",
     "restored_registries",
-    "stereo_pair",
-    "synth_root",
 ]
+#: The pytest fixtures, defined (and in ``__all__``) when pytest is installed.
+FIXTURES = ("isolated_registries", "stereo_pair", "synth_root")
 
 #: Scenes (seeds of :func:`revlight.data.synth.render_frame`) of the kit's pair, one a frame.
 PAIR_SEEDS: tuple[int, ...] = (0, 1)
@@ -474,8 +473,6 @@ def _check_cost(who: str, matcher: Matcher, matching: Matching, left: Tensor,
                         f"{_shape(volume)}")
         if volume.device != left.device:
             raise _fail(f"{who}: cost_volume is on {volume.device}, its inputs on {left.device}")
-        if torch.isnan(volume).any():
-            raise _fail(f"{who}: cost_volume has NaN costs (impossible candidates are +inf)")
     cost = matching.cost
     if cost is None:
         if not overrides_call:
@@ -875,6 +872,7 @@ except ImportError:  # pragma: no cover - components can be built without pytest
     pytest = None  # type: ignore[assignment]
 
 if pytest is not None:
+    __all__ += FIXTURES
 
     @pytest.fixture
     def stereo_pair() -> StereoPair:

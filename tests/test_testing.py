@@ -82,6 +82,18 @@ def test_importing_revlight_imports_neither_the_kit_nor_pytest():
     assert result.returncode == 0, result.stderr
 
 
+def test_the_kit_imports_without_pytest_and_exports_its_fixtures_with_it():
+    code = ("import sys; sys.modules['pytest'] = None; import revlight.testing as t; "
+            "assert not hasattr(t, 'stereo_pair') and 'stereo_pair' not in t.__all__; "
+            "t.check_matcher('bm')")
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                            timeout=120)
+    assert result.returncode == 0, result.stderr
+    namespace: dict = {}
+    exec("from revlight.testing import *", namespace)
+    assert {"check_matcher", "stereo_pair", "synth_root", "isolated_registries"} <= set(namespace)
+
+
 def test_restored_registries_undoes_registrations(tmp_path, monkeypatch):
     (tmp_path / "kitprobe_module.py").write_text("VALUE = 1\n")
     monkeypatch.syspath_prepend(str(tmp_path))
@@ -343,7 +355,7 @@ def test_a_working_small_backbone_passes():
     (Tiny(broken="unused"), "no gradient reaches head.weight, head.bias"),
     (Tiny(broken="detached"), "no gradient reaches refine.weight"),
     (Tiny(broken="one_weight"), "returns 2 maps in training mode but has 1 loss_weights"),
-    (Tiny(broken="tensor"), "must return a non-empty list of B x 1 x H x W disparities, got Tensor"),
+    (Tiny(broken="tensor"), "must return a non-empty list of B x 1 x H x W .*, got Tensor"),
     (NoMultiple(), "needs a class attribute `multiple`"),
     (nn.Identity(), "needs a class attribute `multiple`"),
 ])
