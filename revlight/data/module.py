@@ -11,11 +11,11 @@ from torch.utils.data import DataLoader, Dataset
 from revlight.data.augment import Augment
 from revlight.registry import build
 
-#: Keys of a ``data`` config that are not the dataset's arguments: loading settings and the
+#: Keys of a ``data`` config that are not the dataset's arguments: loading settings, the
 #: dataset's disparity range (``max_disp``, read by the matcher and network configs) and the
-#: pipeline's training lengths for it (``schedule``) and the method's constants at its
-#: resolution (``scale``, read by the filter and consensus configs).
-NON_DATASET_KEYS = ("loader", "val_split", "max_disp", "schedule", "scale")
+#: method's constants at its resolution (``scale``, read by the filter and consensus configs).
+#: The pipeline's training lengths are the ``schedule`` group's, beside ``data``.
+NON_DATASET_KEYS = ("loader", "val_split", "max_disp", "scale")
 
 
 def dataset_from_config(data_cfg: Any, **overrides: Any) -> Dataset:
