@@ -34,9 +34,12 @@ from typing import Any
 #: The repository's root.
 ROOT = Path(__file__).resolve().parents[1]
 
-#: The data overrides of the toy synthetic dataset of ``--smoke`` (with ``data.root``, see
-#: :func:`smoke_data`): 4 training and 2 testing frames of 64 x 128, loaded in the process.
-SMOKE_DATA = ("data.n_train=4", "data.n_test=2", "data.height=64", "data.width=128",
+#: The toy synthetic dataset of ``--smoke``: 4 training and 2 testing frames of 64 x 128 (the
+#: arguments of the ``synth`` dataset, see :func:`synth_dataset`).
+SMOKE_PARAMS = {"n_train": 4, "n_test": 2, "height": 64, "width": 128}
+#: The same as data overrides of a task (with ``data.root``, see :func:`smoke_data`), its
+#: frames loaded in the task's process, at their size.
+SMOKE_DATA = (*(f"data.{key}={value}" for key, value in SMOKE_PARAMS.items()),
               "data.loader.crop=[64,128]", "data.loader.num_workers=0")
 
 #: The hidden flag a script's child process is started with (its jobs as JSON).
@@ -239,34 +242,42 @@ def time_calls(fn: Callable[[], Any], runs: int = 1,
 
 # -- data ------------------------------------------------------------------------------------
 
+def synth_root() -> Path:
+    """The synthetic dataset's folder in the ``data=synth`` config (``$REVLIGHT_DATA/synth``,
+    ``data/synth`` by default)."""
+    import revlight
+
+    return Path(revlight.compose([]).data.root)
+
+
 def synth_dataset(split: str = "training", root: str | Path | None = None,
-                  options: Sequence[str] = (), limit: int | None = None,
-                  generate: bool = False) -> Any:
+                  limit: int | None = None, generate: bool = False, **params: Any) -> Any:
     """A split of the synthetic dataset, read by revlight's dataset class.
 
-    The ``data=synth`` config composed with ``options``, built by
-    :func:`revlight.data.module.dataset_from_config`: samples in the batch contract
-    (``left``, ``right``, ``gt``, ``gt_noc``, ``obj``, ``meta``...; ``dataset.frames[i]`` holds
-    the files).
+    ``revlight.build("dataset", "synth", ...)``: samples in the batch contract (``left``,
+    ``right``, ``gt``, ``gt_noc``, ``obj``, ``meta``, ...); ``dataset.frames[i]`` holds the
+    files. It imports neither Hydra nor Lightning, so that a measuring child process holds
+    what it held before the dataset class read its frames.
 
     Args:
         split: ``training`` or ``testing``.
-        root: the dataset's folder (default: the config's, ``$REVLIGHT_DATA/synth``).
-        options: data overrides, e.g. ``("data.textures=rich",)``; ``root`` comes after them.
+        root: the dataset's folder (None: :func:`synth_root`; a measuring child should be
+            given it).
         limit: the first frames only (None: all).
-        generate: generate the dataset with the config's parameters when the folder lacks
-            it or holds other ones. False reads what is there: a dataset with other
-            parameters (``data/synth_rich``) is not rendered again.
+        generate: generate the dataset with ``params`` when the folder lacks it or holds
+            other parameters. False reads what is there: a dataset of other parameters
+            (``data/synth_rich``) is not rendered again.
+        **params: the dataset's parameters (``n_train``, ``height``, ... :data:`SMOKE_PARAMS`;
+            default: the embedded dataset's), what ``generate`` makes.
 
     Returns:
         The :class:`revlight.data.datasets.kitti.Synth` split.
     """
     import revlight
-    from revlight.data.module import dataset_from_config
 
-    overrides = ["data=synth", *options] + ([f"data.root={root}"] if root is not None else [])
-    return dataset_from_config(revlight.compose(overrides).data, split=split, limit=limit,
-                               generate=generate)
+    root = synth_root() if root is None else root
+    return revlight.build("dataset", "synth", root=str(root), split=split, limit=limit,
+                          generate=generate, **params)
 
 
 def by_id(dataset: Any) -> dict[str, int]:
@@ -274,10 +285,16 @@ def by_id(dataset: Any) -> dict[str, int]:
     return {frame.id: index for index, frame in enumerate(dataset.frames)}
 
 
+def smoke_root(folder: Path) -> Path:
+    """The folder of ``--smoke``'s toy dataset in the smoke folder ``folder``."""
+    return Path(folder) / "synth"
+
+
 def smoke_data(folder: Path) -> list[str]:
-    """The data overrides of ``--smoke``'s toy dataset in ``folder/synth`` (generated there by
-    the first task or :func:`synth_dataset` call that reads it with ``generate=True``)."""
-    return [*SMOKE_DATA, f"data.root={Path(folder) / 'synth'}"]
+    """The data overrides of ``--smoke``'s toy dataset in :func:`smoke_root` (generated there
+    by the first task that reads it, or by ``synth_dataset(..., generate=True,
+    **SMOKE_PARAMS)``)."""
+    return [*SMOKE_DATA, f"data.root={smoke_root(folder)}"]
 
 
 def run_task(overrides: Sequence[str]) -> Any:

@@ -49,7 +49,8 @@ class Recorder(Callback):
 
 def main(argv: list[str] | None = None) -> None:
     parser = benchmark_parser(__doc__, "2 steps at lr 1e-3 on 64 x 128 crops of 4 toy frames' "
-                                       "SGM/L proxies, seed 0, every flip and init_disp")
+                                       "SGM/L proxies (both views), seed 0, flip_p 0.5, init_disp "
+                                       "none and 6")
     parser.add_argument("--proxies", default=None, help="folder of left-view proxies")
     parser.add_argument("--proxies-right", default=None, help="right-view proxies (flips)")
     parser.add_argument("--frames", type=int, default=60)
@@ -66,7 +67,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--out", default="outputs/collapse/runs")
     args = parser.parse_args(argv)
     require(parser, args, "proxies")
-    if apply_smoke(args, frames=4, steps=2, crop="64,128", seeds="0", flips="0,0.5",
+    if apply_smoke(args, frames=4, steps=2, crop="64,128", seeds="0", flips="0.5",
                    init_disps="none,6"):
         args.data_option = smoke_data(args.smoke)
         sgml = smoke_proxies(args.smoke, "sgml")

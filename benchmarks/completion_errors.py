@@ -20,8 +20,8 @@ from pathlib import Path
 
 import numpy as np
 
-from _common import (apply_smoke, benchmark_parser, by_id, markdown_table, require, smoke_data,
-                     smoke_proxies, synth_dataset)
+from _common import (apply_smoke, benchmark_parser, by_id, markdown_table, require,
+                     smoke_proxies, smoke_root, synth_dataset)
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -39,12 +39,11 @@ def main(argv: list[str] | None = None) -> None:
                         help="the synthetic dataset's folder (default: data=synth's root)")
     args = parser.parse_args(argv)
     require(parser, args, "pred", "sparse")
-    options = []
-    if apply_smoke(args, split="training", root=None):
-        options = smoke_data(args.smoke)
+    if apply_smoke(args, split="training"):
+        args.root = smoke_root(args.smoke)
         args.sparse = str(smoke_proxies(args.smoke, "bmw") / "proxies")
         args.pred = str(smoke_proxies(args.smoke, "sgml") / "proxies")
-    dataset = synth_dataset(args.split, root=args.root, options=options)
+    dataset = synth_dataset(args.split, args.root)
     index = by_id(dataset)
     pred_dir, sparse_dir = Path(args.pred), Path(args.sparse)
     names = sorted(p.name for p in pred_dir.glob("*.png"))

@@ -21,8 +21,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from _common import (apply_smoke, benchmark_parser, by_id, markdown_table, require, smoke_data,
-                     smoke_mcn, smoke_proxies, synth_dataset)
+from _common import (apply_smoke, benchmark_parser, by_id, markdown_table, require,
+                     smoke_mcn, smoke_proxies, smoke_root, synth_dataset)
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -45,12 +45,11 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--seed", type=int, default=0, help="seed of the point draws")
     args = parser.parse_args(argv)
     require(parser, args, "ckpt", "sparse")
-    options = []
-    if apply_smoke(args, frames=2, split="training", root=None):
-        options = smoke_data(args.smoke)
+    if apply_smoke(args, frames=2, split="training"):
+        args.root = smoke_root(args.smoke)
         proxies = smoke_proxies(args.smoke, "bmw")
         args.sparse, args.ckpt = str(proxies / "proxies"), str(smoke_mcn(args.smoke, proxies))
-    dataset = synth_dataset(args.split, root=args.root, options=options)
+    dataset = synth_dataset(args.split, args.root)
     index = by_id(dataset)
     sparse_dir = Path(args.sparse)
     names = sorted(p.name for p in sparse_dir.glob("*.png"))[: args.frames]

@@ -21,14 +21,14 @@ from __future__ import annotations
 import time
 
 from _common import (answer_child, apply_smoke, benchmark_parser, markdown_table, require,
-                     run_children, set_threads, smoke_data, smoke_proxies, smoke_stereo,
-                     synth_dataset)
+                     run_children, set_threads, smoke_proxies, smoke_root, smoke_stereo,
+                     synth_dataset, synth_root)
 
 MODES = ("kept", "flushed")
 
 
-def measure(mode: str, ckpt: str, backbone: str | None, root: str | None, options: list[str],
-            crop: str, batch: int, steps: int, threads: int) -> dict:
+def measure(mode: str, ckpt: str, backbone: str | None, root: str, crop: str, batch: int,
+            steps: int, threads: int) -> dict:
     """Forward + backward of the network with denormals ``kept`` or ``flushed``, in this
     process (the mode is set before its first operation).
 
@@ -36,8 +36,7 @@ def measure(mode: str, ckpt: str, backbone: str | None, root: str | None, option
         mode: ``kept`` or ``flushed``.
         ckpt: a ``task=train_stereo`` checkpoint, or ``none`` (fresh weights).
         backbone: the backbone's name (None: the checkpoint's; stereodepth for ``none``).
-        root: the synthetic dataset's folder (None: the config's).
-        options: data overrides of the synthetic dataset.
+        root: the synthetic dataset's folder.
         crop: ``height,width`` of the batch's crops.
         batch: frames in the batch (the first ones of the training split).
         steps: timed steps (after one untimed).
@@ -64,7 +63,7 @@ def measure(mode: str, ckpt: str, backbone: str | None, root: str | None, option
         name = backbone or name
         net = backbone_from_checkpoint(name, checkpoint, ckpt, **settings)
     net.train()
-    dataset = synth_dataset("training", root=root, options=options, limit=batch)
+    dataset = synth_dataset("training", root, limit=batch)
     h, w = (int(v) for v in crop.split(","))
 
     def views(side: str) -> torch.Tensor:
@@ -106,19 +105,18 @@ def main(argv: list[str] | None = None) -> None:
         answer_child(args.child, measure)
         return
     require(parser, args, "ckpt")
-    options = []
-    if apply_smoke(args, crop="64,128", steps=2, root=None):
-        options = smoke_data(args.smoke)
+    if apply_smoke(args, crop="64,128", steps=2, threads=1):
+        args.root = smoke_root(args.smoke)
         args.ckpt = str(smoke_stereo(args.smoke, smoke_proxies(args.smoke)))
     print(f"{args.ckpt}: {args.batch} x {args.crop.replace(',', ' x ')} crops, "
           f"{args.threads} thread(s)\n")
-    job = {"ckpt": args.ckpt, "backbone": args.backbone, "root": args.root, "options": options,
-           "crop": args.crop, "batch": args.batch, "steps": args.steps, "threads": args.threads}
+    root = str(synth_root() if args.root is None else args.root)
+    job = {"ckpt": args.ckpt, "backbone": args.backbone, "root": root, "crop": args.crop,
+           "batch": args.batch, "steps": args.steps, "threads": args.threads}
     # each mode in its own process: the mode holds for every thread only if set before the
     # first operation
     rows = [(r["mode"], f"{r['seconds']:.3f}", f"{r['denormal']:.4f}%")
-            for r in run_children(__file__, [{**job, "mode": m} for m in MODES],
-                                  together=False)]
+            for r in run_children(__file__, [{**job, "mode": m} for m in MODES])]
     print(markdown_table(("denormals", "seconds a step", "denormal gradient values"), rows, "lrr"))
 
 

@@ -24,8 +24,9 @@ from __future__ import annotations
 import sys
 import time
 
-from _common import (PeakMemory, answer_child, apply_smoke, benchmark_parser, markdown_table,
-                     run_children, set_threads, smoke_data, synth_dataset)
+from _common import (SMOKE_PARAMS, PeakMemory, answer_child, apply_smoke, benchmark_parser,
+                     markdown_table, run_children, set_threads, smoke_root, synth_dataset,
+                     synth_root)
 
 #: WILD with revlight's own variant of each option that the program's defaults replace.
 WILD_OWN = {"name": "wild", "apkr_mode": "own", "ties": "all", "med_border": "valid",
@@ -46,15 +47,15 @@ KITTI_SIZE = (375, 1242)
 REFERENCE = "opencv_sgbm"
 
 
-def load_frames(data: str, count: int, size: list[int], options: list[str]) -> list[dict]:
+def load_frames(data: str, count: int, size: list[int], root: str, params: dict) -> list[dict]:
     """Samples (batch of one) with ground truth for one input kind.
 
     Args:
-        data: ``kitti`` (frames rendered at ``size``) or ``synth`` (the dataset's testing
-            split, composed with the data ``options``).
+        data: ``kitti`` (frames rendered at ``size``) or ``synth`` (the testing split of the
+            synthetic dataset in ``root``, of parameters ``params``).
         count: frames wanted (the synthetic split may have fewer).
         size: the ``kitti`` frames' height and width.
-        options: data overrides of the ``synth`` input (its root among them).
+        root, params: the ``synth`` input's dataset.
     """
     import torch
 
@@ -71,20 +72,20 @@ def load_frames(data: str, count: int, size: list[int], options: list[str]) -> l
                 "gt_noc": torch.from_numpy(f["disp_noc"])[None, None],
             })
         return frames
-    dataset = synth_dataset("testing", options=options)
+    dataset = synth_dataset("testing", root, **params)
     return [{k: v[None] for k, v in dataset[i].items() if k != "meta"}
             for i in range(min(count, len(dataset)))]
 
 
-def worker(method: str, data: str, count: int, size: list[int], max_disp: int,
-           options: list[str], threads: int) -> dict:
+def worker(method: str, data: str, count: int, size: list[int], max_disp: int, root: str,
+           params: dict, threads: int) -> dict:
     """Run one method on one input in this process; returns its measurements."""
     import revlight
     from revlight.metrics import RegionMetrics
     from revlight.proxies.traditional import TraditionalProxy
 
     set_threads(threads)
-    frames = load_frames(data, count + 1, size, options)
+    frames = load_frames(data, count + 1, size, root, params)
     matcher_cfg, filter_cfg = METHODS[method]
     matcher = revlight.build_from_config("matcher", {**matcher_cfg, "max_disp": max_disp})
     source = TraditionalProxy(matcher, filter_cfg)
@@ -137,16 +138,18 @@ def main(argv: list[str] | None = None) -> None:
     if args.child:
         answer_child(args.child, worker)
         return
-    options = [] if args.root is None else [f"data.root={args.root}"]
-    size, max_disp = list(KITTI_SIZE), dict(MAX_DISP)
-    smoke = apply_smoke(args, kitti_frames=1, synth_frames=1)
+    size, max_disp, params = list(KITTI_SIZE), dict(MAX_DISP), {}
+    smoke = apply_smoke(args, kitti_frames=1, synth_frames=1, threads=1)
     if smoke:
-        options, size, max_disp = smoke_data(args.smoke), [64, 160], {"kitti": 16, "synth": 16}
+        size, max_disp, params = [64, 160], {"kitti": 16, "synth": 16}, SMOKE_PARAMS
+        args.root = smoke_root(args.smoke)
+    root = str(synth_root() if args.root is None else args.root)
     counts = {"kitti": args.kitti_frames, "synth": args.synth_frames}
     if "synth" in args.inputs:
-        synth_dataset("testing", options=options, generate=True)  # once, before the workers
+        synth_dataset("testing", root, generate=True, **params)  # once, before the workers
     jobs = [{"method": method, "data": data, "count": counts[data], "size": size,
-             "max_disp": max_disp[data], "options": options, "threads": args.threads}
+             "max_disp": max_disp[data], "root": root, "params": params,
+             "threads": args.threads}
             for data in args.inputs for method in args.methods]
     rows = []
     for row in run_children(__file__, jobs, together=smoke):

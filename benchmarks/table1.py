@@ -23,10 +23,11 @@ the variance maps distill saved (no inference is rerun): density against accurac
 
 from __future__ import annotations
 
-import argparse
 import json
 import time
 from pathlib import Path
+
+from _common import apply_smoke, benchmark_parser, by_id, markdown_table, smoke_data
 
 #: The rows that take the consensus of several inferences (N = --n, variance threshold).
 CONSENSUS_ROWS = ("rc", "ac", "arc")
@@ -34,11 +35,14 @@ CONSENSUS_ROWS = ("rc", "ac", "arc")
 ROW_NAMES = {"plain": "MCN-BM/W", "sgml_arc": "MCN-SGM/L-ARC"}
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     import revlight
     from revlight.app import run
+    from revlight.data.module import dataset_from_config
 
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = benchmark_parser(__doc__, "every row and stage on 2 toy frames (the MCN on 4), "
+                                       "1 MCN step at width 0.25, N = 2, --gammas 1 --arc-p 0.1, "
+                                       "into DIR/table1")
     parser.add_argument("--frames", type=int, default=100, help="training frames used")
     parser.add_argument("--train-frames", type=int, default=None,
                         help="training frames the MCN learns from (default: --frames); the rows "
@@ -72,7 +76,11 @@ def main() -> None:
                         help="an override of every distill row, e.g. consensus.colour=inference "
                              "(repeatable)")
     parser.add_argument("--out", default="outputs/table1")
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
+    if apply_smoke(args, frames=2, train_frames=4, steps=1, net_width=0.25, n=2,
+                   rows="plain,r,rc,ac,arc,sgml_arc", pictures=1, arc_p="0.1", gammas="1"):
+        args.data_option = [*args.data_option, *smoke_data(args.smoke)]
+        args.out = str(args.smoke / "table1")
     out = Path(args.out)
     dataset = ["data.split=training", *args.data_option]  # every stage's, but the frame count
     data = [f"data.limit={args.frames}", *dataset]
@@ -153,31 +161,30 @@ def main() -> None:
     print(f"\n{args.frames} synthetic training frames; MCN{learnt}: monoResMatch width {args.net_width}, "
           f"{args.steps} steps, lr {args.lr}, training p {args.p}{options}; consensus n = {args.n}\n")
     cols = ("density", "d1", "epe", "bad1")
-    print("| proxies | " + " | ".join(f"{c} Noc" for c in cols) + " | D1 All | seconds |")
-    print("|:--|" + "--:|" * (len(cols) + 2))
-    for name, res in rows.items():
-        noc, all_ = res["noc"], res["all"]
-        print(f"| {name} | " + " | ".join(f"{noc[c]:.2f}" for c in cols)
-              + f" | {all_['d1']:.2f} | {times.get(name, 0):.0f} |")
+    print(markdown_table(
+        ("proxies", *(f"{c} Noc" for c in cols), "D1 All", "seconds"),
+        [(name, *(f"{res['noc'][c]:.2f}" for c in cols), f"{res['all']['d1']:.2f}",
+          f"{times.get(name, 0):.0f}") for name, res in rows.items()], "l" + "r" * (len(cols) + 2)))
     gammas = [float(g) for g in args.gammas.split(",") if g]
     consensus_rows = [r for r in wanted if r in (*CONSENSUS_ROWS, "sgml_arc")] + list(extra)
     if gammas and consensus_rows:
         print("\nThe consensus rows at lower variance thresholds (from the saved variance maps):\n")
-        print("| proxies | gamma | density Noc | d1 Noc | epe Noc | D1 All |")
-        print("|:--|--:|--:|--:|--:|--:|")
+        cells = []
         for row in consensus_rows:
             name = extra[row][0] if row in extra else ROW_NAMES.get(row, f"MCN-BM/W-{row.upper()}")
             curve = threshold_curve(revlight.compose(data).data, out / f"distill_{row}", gammas)
             rows[name]["gammas"] = curve
-            for gamma, res in curve.items():
-                print(f"| {name} | {gamma:g} | {res['noc']['density']:.2f} | {res['noc']['d1']:.2f} "
-                      f"| {res['noc']['epe']:.2f} | {res['all']['d1']:.2f} |")
+            cells += [(name, f"{gamma:g}", f"{res['noc']['density']:.2f}", f"{res['noc']['d1']:.2f}",
+                       f"{res['noc']['epe']:.2f}", f"{res['all']['d1']:.2f}")
+                      for gamma, res in curve.items()]
+        print(markdown_table(("proxies", "gamma", "density Noc", "d1 Noc", "epe Noc", "D1 All"),
+                             cells, "lrrrrr"))
     (out / "table1.json").write_text(json.dumps(rows, indent=2) + "\n")
     folders = {"BM/W": out / "bmw" / "proxies", "SGM/L": out / "sgml" / "proxies"}
     folders.update({ROW_NAMES.get(r, f"MCN-BM/W-{r.upper()}"): out / f"distill_{r}" / "consensus"
                     for r in wanted})
-    split = Path(revlight.compose(data).data.root) / "training"
-    pictures = draw(split, folders, out / "pictures", args.pictures)
+    pictures = draw(dataset_from_config(revlight.compose(data).data), folders, out / "pictures",
+                    args.pictures)
     if pictures:
         print(f"\npictures: {pictures[0].parent} ({len(pictures)} frames)")
 
@@ -204,17 +211,29 @@ def threshold_curve(data_cfg, folder: Path, gammas: list[float]) -> dict[float, 
     return {g: metric.compute() for g, metric in metrics.items()}
 
 
-def draw(split: Path, folders: dict[str, Path], dest: Path, count: int) -> list[Path]:
-    """The first ``count`` frames' proxies and their errors, one sheet a frame."""
+def draw(dataset, folders: dict[str, Path], dest: Path, count: int) -> list[Path]:
+    """The first ``count`` frames' proxies and their errors, one sheet a frame.
+
+    Args:
+        dataset: the frames' dataset (their image and ground truth).
+        folders: label -> folder of ``<id>.png`` maps; the first one's files name the frames.
+        dest: where the sheets are written, ``<id>.png``.
+        count: frames drawn.
+
+    Returns:
+        The sheets' paths.
+    """
     from revlight.data import io
     from revlight.viz import comparison_sheet
 
+    index = by_id(dataset)
     names = sorted(p.name for p in next(iter(folders.values())).glob("*.png"))[:count]
     written = []
     for name in names:
-        gt, noc = io.read_disparity(split / "disp_occ_0" / name), io.read_disparity(split / "disp_noc_0" / name)
+        sample = dataset[index[Path(name).stem]]
+        gt, noc = sample["gt"][0].numpy(), sample["gt_noc"][0].numpy()
         maps = {label: io.read_disparity(folder / name) for label, folder in folders.items()}
-        sheet = comparison_sheet(io.read_image(split / "image_2" / name), gt, noc, maps)
+        sheet = comparison_sheet(sample["left"].permute(1, 2, 0).numpy(), gt, noc, maps)
         written.append(io.write_image(dest / name, sheet))
     return written
 

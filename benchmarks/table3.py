@@ -18,10 +18,11 @@ network's error on the testing split. Everything is written under ``--out``; rer
 
 from __future__ import annotations
 
-import argparse
 import json
 import time
 from pathlib import Path
+
+from _common import apply_smoke, benchmark_parser, markdown_table, smoke_data
 
 #: Supervision name -> (folder under --table1 holding its proxies and metrics.json, or None).
 SOURCES = {
@@ -33,11 +34,12 @@ SOURCES = {
 }
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     import revlight
     from revlight.app import run
 
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = benchmark_parser(__doc__, "benchmarks/table1.py --smoke DIR first, then every "
+                                       "supervision 1 step on 64 x 128 crops of 2 toy frames")
     parser.add_argument("--table1", default="outputs/table1", help="benchmarks/table1.py's --out")
     parser.add_argument("--frames", type=int, default=60, help="training frames used")
     parser.add_argument("--backbone", default="stereodepth")
@@ -56,7 +58,13 @@ def main() -> None:
                         help="flip-and-swap probability (the authors' 0.5; 0: the pairs as they are)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the trainings")
     parser.add_argument("--out", default="outputs/table3")
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
+    if apply_smoke(args, frames=2, steps=1, crop="64,128", rows=",".join(SOURCES)):
+        from table1 import main as table1
+
+        table1(["--smoke", str(args.smoke)])  # its folders: DIR/table1
+        args.data_option = [*args.data_option, *smoke_data(args.smoke)]
+        args.table1, args.out = str(args.smoke / "table1"), str(args.smoke / "table3")
     table1, out = Path(args.table1), Path(args.out)
     crop = [int(c) for c in args.crop.split(",")]
     rows: dict[str, dict] = {}
@@ -99,20 +107,21 @@ def main() -> None:
     print(f"\n{args.backbone}, {args.steps} steps on {crop[0]} x {crop[1]} crops of {args.frames} "
           f"synthetic training frames, flip-and-swap p {args.flip_p:g}, seed {args.seed}; "
           "scored on the testing split\n")
-    print("| supervision | proxy density Noc | proxy D1 Noc | test D1 Noc | test EPE Noc | "
-          "test D1 All | train seconds |")
-    print("|:--|--:|--:|--:|--:|--:|--:|")
+    cells = []
     for name, row in rows.items():
         proxy = row["train_proxies"]
         density = f"{proxy['noc']['density']:.2f}" if proxy else "-"
         d1 = f"{proxy['noc']['d1']:.2f}" if proxy else "-"
         test = row["test"]
         if test["noc"]["density"] < 1.0:  # the network outputs 0 (under 1/256 px) nearly everywhere
-            print(f"| {name} | {density} | {d1} | collapsed (test density "
-                  f"{test['noc']['density']:.2f}%) | - | - | {row['seconds']:.0f} |")
+            cells.append((name, density, d1,
+                          f"collapsed (test density {test['noc']['density']:.2f}%)", "-", "-",
+                          f"{row['seconds']:.0f}"))
             continue
-        print(f"| {name} | {density} | {d1} | {test['noc']['d1']:.2f} | {test['noc']['epe']:.2f} | "
-              f"{test['all']['d1']:.2f} | {row['seconds']:.0f} |")
+        cells.append((name, density, d1, f"{test['noc']['d1']:.2f}", f"{test['noc']['epe']:.2f}",
+                      f"{test['all']['d1']:.2f}", f"{row['seconds']:.0f}"))
+    print(markdown_table(("supervision", "proxy density Noc", "proxy D1 Noc", "test D1 Noc",
+                          "test EPE Noc", "test D1 All", "train seconds"), cells, "lrrrrrr"))
     out.mkdir(parents=True, exist_ok=True)
     (out / "table3.json").write_text(json.dumps(rows, indent=2) + "\n")
 
