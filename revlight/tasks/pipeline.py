@@ -259,6 +259,9 @@ def _composed(group: str, option: str, plugin_dirs: tuple[str, ...]) -> dict[str
         cfg = loader.load_configuration(CONFIG_NAME, [f"{group}={option}"], RunMode.RUN,
                                         from_shell=False)
     except HydraException as exc:
+        options = loader.get_group_options(group)
+        if option not in options:
+            raise ValueError(f"no {group} config '{option}'; there are: {', '.join(options)}") from exc
         raise ValueError(f"{group}={option}: {exc}") from exc
     return OmegaConf.to_container(OmegaConf.select(cfg, group.replace("/", ".")), resolve=False)
 

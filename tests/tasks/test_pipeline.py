@@ -163,3 +163,72 @@ def test_unknown_stage_and_missing_inputs_are_named(tmp_path):
         run(revlight.compose(["task=pipeline", "task.stages=[proxies,trian_mcn]", f"output_dir={tmp_path}"]))
     with pytest.raises(ValueError, match="needs the 'proxies' stage"):
         run(revlight.compose(["task=pipeline", "task.stages=[train_mcn]", f"output_dir={tmp_path}"]))
+
+
+def test_the_stage_table_wires_only_backwards_to_outputs_that_exist():
+    from revlight.tasks.pipeline import STAGES, SUPERVISION, compose_option
+
+    order = list(STAGES)
+    assert order == ["proxies", "train_mcn", "distill", "train_stereo", "evaluate"]
+    for name, row in STAGES.items():
+        compose_option("task", row.task)  # a task option of that name exists
+        for given in row.inputs:
+            assert order.index(given.stage) < order.index(name), (name, given)
+            STAGES[given.stage].output(given.output)  # raises for an output it does not write
+        for choice in row.choices:
+            compose_option(choice.group, choice.option)
+    conditions = {c.when for row in STAGES.values() for c in (*row.inputs, *row.choices)}
+    named = {w.partition("=")[2] for w in conditions if w and w.startswith("pipeline.supervision=")}
+    assert named == set(SUPERVISION)
+
+
+def wired(overrides):
+    from revlight.tasks.pipeline import wire
+
+    cfg = revlight.compose([*overrides, "output_dir=/tmp/unused"])
+    configs, inputs = wire(cfg, list(cfg.task.stages))
+    return configs, {s: {(i.key, i.stage, i.output) for i in given} for s, given in inputs.items()}
+
+
+def test_the_table_wires_each_supervision():
+    configs, inputs = wired(["+experiment=psmnet_mcn_bmw"])
+    assert configs["proxies"].task.right is True and configs["distill"].task.right is True
+    assert inputs["train_mcn"] == {("proxies", "proxies", "proxies"),
+                                   ("task.proxies_right", "proxies", "proxies_right")}
+    assert inputs["distill"] == {("proxies", "proxies", "proxies"),
+                                 ("ckpt", "train_mcn", "checkpoints/last.ckpt"),
+                                 ("task.proxies_right", "proxies", "proxies_right")}
+    assert inputs["train_stereo"] == {("proxies", "distill", "consensus"),
+                                      ("task.proxies_right", "distill", "consensus_right")}
+    assert inputs["evaluate"] == {("ckpt", "train_stereo", "checkpoints/last.ckpt")}
+    assert configs["evaluate"].predictions is None
+    # Table 1 rows: no stereo network, so no right-view consensus; the MCN still reads the
+    # right-view proxies, unless it trains on mirrored pairs
+    configs, inputs = wired(["+experiment=mcn_bmw_arc"])
+    assert configs["proxies"].task.right is True and configs["distill"].task.right is False
+    configs, inputs = wired(["+experiment=mcn_bmw_arc", "+task.settings.train_mcn.task.views=mirror"])
+    assert configs["proxies"].task.right is False
+    assert inputs["train_mcn"] == {("proxies", "proxies", "proxies")}
+    configs, inputs = wired(["+experiment=psmnet_sgml"])
+    assert configs["proxies"].task.right is True
+    assert inputs["train_stereo"] == {("proxies", "proxies", "proxies"),
+                                      ("task.proxies_right", "proxies", "proxies_right")}
+    # sources without files: the proxy or loss group's option of that name
+    configs, inputs = wired(["+experiment=psmnet_lidar"])
+    assert inputs["train_stereo"] == set() and configs["train_stereo"].proxy.name == "lidar"
+    assert configs["train_stereo"].proxy.matcher is None
+    configs, inputs = wired(["+experiment=psmnet_mcn_bmw", "task.supervision=lidar_filtered"])
+    assert configs["train_stereo"].proxy.matcher.name == "bm"  # its ${matcher}, resolved here
+    configs, inputs = wired(["+experiment=psmnet_photo"])
+    assert configs["train_stereo"].loss.name == "photo"
+
+
+def test_task_settings_compose_through_hydra_with_plugins():
+    from revlight.tasks.pipeline import compose_option
+
+    assert compose_option("matcher", "opencv_sgbm")["name"] == "opencv_sgbm"  # a plugin's conf/
+    data = compose_option("data", "middlebury")  # its defaults list: the base and its loader
+    assert data["loader"]["crop"] == [256, 512] and data["max_disp"] == 192
+    assert compose_option("consensus", "r")["random_sampling"] is True  # arc's, under r's delta
+    with pytest.raises(ValueError, match="no data config 'nowhere'; there are: drivingstereo, eth3d"):
+        compose_option("data", "nowhere")
