@@ -27,10 +27,10 @@ it):
    ``.cuda()`` calls are made no-ops.
 
 The targets it checks: BM/W at KITTI's size at least 20x faster on one GPU than on the 2-core
-CPU (the CPU's seconds a frame when the target was set, ``CPU_BMW_SECONDS``, are recorded in
-docs/benchmarks.md, "Traditional proxies"); SGM/L faster than StereoSGBM on the host CPU; distillation at least 5x faster
-streamed than disk-based; each backbone at least as fast as the authors' code on the same
-card. Then, unless ``--no-tests``, ``pytest -m cuda``.
+CPU (its seconds a frame there when the target was set, ``CPU_BMW_SECONDS``, are recorded in
+docs/benchmarks.md, "Traditional proxies"); SGM/L faster than StereoSGBM on the host CPU;
+distillation at least 5x faster streamed than disk-based; each backbone at least as fast as
+the authors' code on the same card. Then, unless ``--no-tests``, ``pytest -m cuda``.
 The whole run is meant to take at most 8 minutes on one GPU.
 
 ``--tiny`` runs the same code paths at toy sizes (64 x 128 frames, max disparity 16, N = 4,

@@ -40,9 +40,9 @@ def main(argv: list[str] | None = None) -> None:
     from revlight.app import run
     from revlight.data.module import dataset_from_config
 
-    parser = benchmark_parser(__doc__, "every row and stage on 2 toy frames (the MCN on 4), "
-                                       "1 MCN step at width 0.25, N = 2, --gammas 1 --arc-p 0.1, "
-                                       "into DIR/table1")
+    parser = benchmark_parser(__doc__, "every row (or those --rows names) and stage on 2 toy "
+                                       "frames (the MCN on 4), 1 MCN step at width 0.25, N = 2, "
+                                       "--gammas 1 --arc-p 0.1, into DIR/table1")
     parser.add_argument("--frames", type=int, default=100, help="training frames used")
     parser.add_argument("--train-frames", type=int, default=None,
                         help="training frames the MCN learns from (default: --frames); the rows "
@@ -77,8 +77,10 @@ def main(argv: list[str] | None = None) -> None:
                              "(repeatable)")
     parser.add_argument("--out", default="outputs/table1")
     args = parser.parse_args(argv)
-    if apply_smoke(args, frames=2, train_frames=4, steps=1, net_width=0.25, n=2,
-                   rows="plain,r,rc,ac,arc,sgml_arc", pictures=1, arc_p="0.1", gammas="1"):
+    every_row = "plain,r,rc,ac,arc,sgml_arc"
+    rows = every_row if args.rows == parser.get_default("rows") else args.rows
+    if apply_smoke(args, frames=2, train_frames=4, steps=1, net_width=0.25, n=2, rows=rows,
+                   pictures=1, arc_p="0.1", gammas="1"):
         args.data_option = [*args.data_option, *smoke_data(args.smoke)]
         args.out = str(args.smoke / "table1")
     out = Path(args.out)
@@ -174,9 +176,9 @@ def main(argv: list[str] | None = None) -> None:
             name = extra[row][0] if row in extra else ROW_NAMES.get(row, f"MCN-BM/W-{row.upper()}")
             curve = threshold_curve(revlight.compose(data).data, out / f"distill_{row}", gammas)
             rows[name]["gammas"] = curve
-            cells += [(name, f"{gamma:g}", f"{res['noc']['density']:.2f}", f"{res['noc']['d1']:.2f}",
-                       f"{res['noc']['epe']:.2f}", f"{res['all']['d1']:.2f}")
-                      for gamma, res in curve.items()]
+            cells += [(name, f"{gamma:g}", f"{res['noc']['density']:.2f}",
+                       f"{res['noc']['d1']:.2f}", f"{res['noc']['epe']:.2f}",
+                       f"{res['all']['d1']:.2f}") for gamma, res in curve.items()]
         print(markdown_table(("proxies", "gamma", "density Noc", "d1 Noc", "epe Noc", "D1 All"),
                              cells, "lrrrrr"))
     (out / "table1.json").write_text(json.dumps(rows, indent=2) + "\n")

@@ -38,8 +38,9 @@ def main(argv: list[str] | None = None) -> None:
     import revlight
     from revlight.app import run
 
-    parser = benchmark_parser(__doc__, "benchmarks/table1.py --smoke DIR first, then every "
-                                       "supervision 1 step on 64 x 128 crops of 2 toy frames")
+    parser = benchmark_parser(__doc__, "benchmarks/table1.py --smoke DIR --rows arc,sgml_arc "
+                                       "first, then every supervision 1 step on 64 x 128 crops "
+                                       "of 2 toy frames")
     parser.add_argument("--table1", default="outputs/table1", help="benchmarks/table1.py's --out")
     parser.add_argument("--frames", type=int, default=60, help="training frames used")
     parser.add_argument("--backbone", default="stereodepth")
@@ -62,7 +63,7 @@ def main(argv: list[str] | None = None) -> None:
     if apply_smoke(args, frames=2, steps=1, crop="64,128", rows=",".join(SOURCES)):
         from table1 import main as table1
 
-        table1(["--smoke", str(args.smoke)])  # its folders: DIR/table1
+        table1(["--smoke", str(args.smoke), "--rows", "arc,sgml_arc"])  # into DIR/table1
         args.data_option = [*args.data_option, *smoke_data(args.smoke)]
         args.table1, args.out = str(args.smoke / "table1"), str(args.smoke / "table3")
     table1, out = Path(args.table1), Path(args.out)
