@@ -31,6 +31,8 @@ from collections.abc import Callable, Iterable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
+from revlight.tables import markdown_table  # noqa: F401  (the scripts' one table writer)
+
 #: The repository's root.
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -346,32 +348,3 @@ def smoke_stereo(folder: Path, proxies: Path, backbone: str = "stereodepth",
               f"proxies={Path(proxies) / 'proxies'}", "logger=none", "trainer.max_steps=1",
               "trainer.max_epochs=-1", "task.crop=[64,128]", f"output_dir={out}"])
     return out / "checkpoints" / "last.ckpt"
-
-
-# -- output ----------------------------------------------------------------------------------
-
-def markdown_table(columns: Sequence[str], rows: Iterable[Sequence[Any]], align: str) -> str:
-    """A markdown table, as docs/benchmarks.md records them.
-
-    Args:
-        columns: the header's cells.
-        rows: each row's cells, already formatted (``str`` of each is printed).
-        align: one letter a column: ``l`` (left: names, ``:--``) or ``r`` (right: numbers,
-            ``--:``).
-
-    Returns:
-        The table's lines joined by newlines (no trailing newline).
-
-    Raises:
-        ValueError: ``align`` or a row has another number of cells than ``columns``.
-    """
-    if len(align) != len(columns) or set(align) - {"l", "r"}:
-        raise ValueError(f"align {align!r}: one l or r for each of the {len(columns)} columns")
-    lines = ["| " + " | ".join(columns) + " |",
-             "|" + "".join(":--|" if a == "l" else "--:|" for a in align)]
-    for row in rows:
-        cells = [str(cell) for cell in row]
-        if len(cells) != len(columns):
-            raise ValueError(f"row {cells} has {len(cells)} cells, the header {len(columns)}")
-        lines.append("| " + " | ".join(cells) + " |")
-    return "\n".join(lines)

@@ -24,6 +24,8 @@ import torch
 from torch import Tensor, nn
 from torchmetrics import Metric
 
+from revlight.tables import markdown_table
+
 __all__ = ["DepthMetrics", "DisparityMetrics", "RegionMetrics", "metrics_table"]
 
 #: Keys returned by :meth:`DisparityMetrics.compute`, in this order.
@@ -451,11 +453,10 @@ def metrics_table(results: Mapping[str, Mapping[str, float]],
             return "n/a"
         return f"{value:.{_COLUMN_FORMAT.get(col, (3, ''))[0]}f}"
 
-    lines = ["| region | " + " | ".join(header(c) for c in columns) + " |",
-             "|:--|" + "--:|" * len(columns)]
-    for region, values in results.items():
-        lines.append(f"| {region} | " + " | ".join(cell(c, values.get(c)) for c in columns) + " |")
-    return "\n".join(lines)
+    return markdown_table(["region", *(header(c) for c in columns)],
+                          ([region, *(cell(c, values.get(c)) for c in columns)]
+                           for region, values in results.items()),
+                          "l" + "r" * len(columns))
 
 
 def log_validation(module: Any, metrics: Any, keys: tuple[str, ...]) -> None:

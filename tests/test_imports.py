@@ -26,6 +26,7 @@ LAYERS: dict[str, dict[str, float]] = {
         "revlight.native": 0.0,
         "revlight.data.io": 0.1,
         "revlight.data.batch": 0.1,
+        "revlight.tables": 0.1,
         "revlight.metrics": 0.2,
         "revlight.viz": 0.2,
         "revlight.checkpoints": 0.2,

@@ -59,6 +59,7 @@ from typing import Any
 from omegaconf import DictConfig, OmegaConf
 
 from revlight.data.io import atomic_write_text
+from revlight.tables import markdown_table
 from revlight.tasks.common import output_dir, write_metrics
 
 log = logging.getLogger("revlight")
@@ -408,21 +409,21 @@ def stage_summary(results: dict[str, Any], stages: list[str]) -> str:
         if name and isinstance(result, dict) and "noc" in result:
             noc, all_ = result["noc"], result.get("all", {})
             cells = [noc.get("density"), noc.get("d1"), noc.get("epe"), all_.get("d1")]
-            rows.append(f"| {name} | " + " | ".join(
-                "-" if v is None else f"{float(v):.2f}" for v in cells) + " |")
+            rows.append([name, *("-" if v is None else f"{float(v):.2f}" for v in cells)])
     if not rows:
         return ""
-    return "\n".join(["| stage | density Noc (%) | D1 Noc (%) | EPE Noc (px) | D1 All (%) |",
-                      "|:--|--:|--:|--:|--:|", *rows])
+    return markdown_table(["stage", "density Noc (%)", "D1 Noc (%)", "EPE Noc (px)",
+                           "D1 All (%)"], rows, "lrrrr")
 
 
 def _run_stage(run: Any, scfg: DictConfig, stage: str, key: str, folder: Path,
                upstream: dict[str, str]) -> Any:
     """The stage's result: read from its finished folder, or computed there."""
     marker = folder / STAGE_FILE
-    if marker.is_file() and json.loads(marker.read_text()).get("key") == key:
+    done = json.loads(marker.read_text()) if marker.is_file() else {}
+    if done.get("key") == key:
         log.info("pipeline: %s is done (%s), reused", stage, folder)
-        return json.loads(marker.read_text()).get("result")
+        return done.get("result")
     log.info("pipeline: running %s in %s", stage, folder)
     start = time.perf_counter()
     result = run(scfg)

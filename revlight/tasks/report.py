@@ -28,6 +28,7 @@ from omegaconf import OmegaConf
 
 from revlight.data import io
 from revlight.data.io import DataError, atomic_write_text
+from revlight.tables import markdown_table
 
 #: The metrics the table shows per region (report.json keeps them all).
 SHOWN = ("d1", "epe", "density")
@@ -82,8 +83,7 @@ def format_report(jobs: list[dict[str, Any]], keys: list[str]) -> str:
     """The markdown table: job, swept values, Noc / All metrics."""
     regions = [r for r in ("noc", "all") if any(r in (j["metrics"] or {}) for j in jobs)]
     columns = [f"{r} {m}" for r in regions for m in SHOWN]
-    lines = ["| job | " + " | ".join(keys + columns) + " |",
-             "|:--|" + ":--|" * len(keys) + "--:|" * len(columns)]
+    rows = []
     for job in jobs:
         values = [job["overrides"].get(k, "") for k in keys]
         if job["metrics"] is None:
@@ -94,8 +94,8 @@ def format_report(jobs: list[dict[str, Any]], keys: list[str]) -> str:
                 for m in SHOWN:
                     v = _lookup(job["metrics"], f"{r}.{m}")
                     cells.append("" if v is None else f"{v:.3f}" if m == "epe" else f"{v:.2f}")
-        lines.append(f"| {job['job']} | " + " | ".join(values + cells) + " |")
-    return "\n".join(lines)
+        rows.append([job["job"], *values, *cells])
+    return markdown_table(["job", *keys, *columns], rows, "l" * (1 + len(keys)) + "r" * len(columns))
 
 
 def sweep_series(jobs: list[dict[str, Any]], keys: list[str], x: str, metric: str
