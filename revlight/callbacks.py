@@ -119,7 +119,6 @@ def build_callbacks(cfg: Any, out: Path, checkpoint_every: int | None, validates
     from lightning.pytorch.callbacks import EarlyStopping, LearningRateMonitor
     from omegaconf import DictConfig, OmegaConf
 
-
     if isinstance(cfg, DictConfig):
         cfg = OmegaConf.to_container(cfg, resolve=True)
     cfg = dict(cfg or {"best": False, "lr_monitor": False, "progress_bar": True})

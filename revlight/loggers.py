@@ -34,9 +34,6 @@ CONTRACT = Contract(
     lambda obj: obj is None or instance_of("lightning.pytorch.loggers:Logger")(obj),
     "a lightning.pytorch.loggers.Logger or None",
 )
-#: The package each logger needs, and the extra that installs it.
-_NEEDS = {"tensorboard": ("tensorboard", "tensorboard"), "wandb": ("wandb", "wandb"),
-          "mlflow": ("mlflow", "mlflow")}
 
 
 class MissingPackageError(ImportError):
@@ -68,8 +65,8 @@ def build_logger(logger_cfg: Any, output_dir: str) -> Any:
 
 
 def _needs(name: str) -> None:
-    module, extra = _NEEDS[name]
-    require_package(module, extra, f"logger={name}")
+    """The logger ``name`` needs the package of that name, installed by the extra of that name."""
+    require_package(name, name, f"logger={name}")
 
 
 def csv(save_dir: str, **options: Any) -> Any:

@@ -280,6 +280,17 @@ def _built(kind: str, component: Any, kwargs: dict[str, Any]) -> tuple[Any, str]
     return component, f"{kind} {type(component).__name__}"
 
 
+def _built_module(kind: str, component: Any, kwargs: dict[str, Any]) -> tuple[nn.Module, str]:
+    """:func:`_built` for a network: built from a fixed seed when by name, and checked to be
+    an ``nn.Module``."""
+    if isinstance(component, str):
+        torch.manual_seed(0)
+    net, who = _built(kind, component, kwargs)
+    if not isinstance(net, nn.Module):
+        raise _fail(f"{who}: is a {type(net).__name__}, not a torch.nn.Module")
+    return net, who
+
+
 def _fail(message: str) -> AssertionError:
     return AssertionError(message)
 
@@ -653,11 +664,7 @@ def check_backbone(
     Raises:
         AssertionError: the backbone breaks the contract; the message says how.
     """
-    if isinstance(backbone, str):
-        torch.manual_seed(0)
-    net, who = _built("backbone", backbone, kwargs)
-    if not isinstance(net, nn.Module):
-        raise _fail(f"{who}: is a {type(net).__name__}, not a torch.nn.Module")
+    net, who = _built_module("backbone", backbone, kwargs)
     multiple = getattr(type(net), "multiple", None)
     if isinstance(multiple, bool) or not isinstance(multiple, int) or multiple < 1:
         raise _fail(f"{who}: needs a class attribute `multiple`, a positive int (H and W must "
@@ -744,11 +751,7 @@ def check_completion(
     Raises:
         AssertionError: the network breaks the contract; the message says how.
     """
-    if isinstance(completion, str):
-        torch.manual_seed(0)
-    net, who = _built("completion", completion, kwargs)
-    if not isinstance(net, nn.Module):
-        raise _fail(f"{who}: is a {type(net).__name__}, not a torch.nn.Module")
+    net, who = _built_module("completion", completion, kwargs)
     device = _device(device)
     pair = make_stereo_pair(PAIR_SEEDS[:batch], *size, device=device)
     generator = torch.Generator().manual_seed(0)

@@ -73,22 +73,23 @@ def test_the_dataset_fixture_is_read_by_the_readers(synth_root):  # noqa: F811
     assert set(folder["keys"]) == {"left", "right", "gt", "gt_noc", "meta"}
 
 
-def test_importing_revlight_imports_neither_the_kit_nor_pytest():
-    code = ("import sys, revlight; revlight.available('matcher'); "
-            "assert 'pytest' not in sys.modules, 'pytest'; "
-            "assert 'revlight.testing' not in sys.modules, 'revlight.testing'")
+def _python(code: str) -> None:
+    """Run ``code`` in a fresh interpreter; it must succeed."""
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                             timeout=120)
     assert result.returncode == 0, result.stderr
+
+
+def test_importing_revlight_imports_neither_the_kit_nor_pytest():
+    _python("import sys, revlight; revlight.available('matcher'); "
+            "assert 'pytest' not in sys.modules, 'pytest'; "
+            "assert 'revlight.testing' not in sys.modules, 'revlight.testing'")
 
 
 def test_the_kit_imports_without_pytest_and_exports_its_fixtures_with_it():
-    code = ("import sys; sys.modules['pytest'] = None; import revlight.testing as t; "
+    _python("import sys; sys.modules['pytest'] = None; import revlight.testing as t; "
             "assert not hasattr(t, 'stereo_pair') and 'stereo_pair' not in t.__all__; "
             "t.check_matcher('bm')")
-    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                            timeout=120)
-    assert result.returncode == 0, result.stderr
     namespace: dict = {}
     exec("from revlight.testing import *", namespace)
     assert {"check_matcher", "stereo_pair", "synth_root", "isolated_registries"} <= set(namespace)

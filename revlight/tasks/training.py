@@ -12,6 +12,7 @@ from revlight.checkpoints import CHECKPOINTS, read_checkpoint, safe_checkpoint_i
 
 log = logging.getLogger("revlight")
 
+
 def trainer_arguments(cfg: Any) -> dict[str, Any]:
     """The ``trainer`` config as Trainer keyword arguments."""
     node = cfg.get("trainer") or {}
