@@ -111,11 +111,18 @@ def require(parser: argparse.ArgumentParser, args: argparse.Namespace, *names: s
 
 
 def set_threads(threads: int | None) -> None:
-    """Set torch's intra-op threads (None: leave torch's default, one a core)."""
+    """Set torch's intra-op threads and OpenCV's (where it is installed), so that OpenCV's
+    parallel modes (StereoSGBM's MODE_SGBM_3WAY) run on as many threads as revlight (None:
+    leave both at their defaults, one a core)."""
     if threads:
         import torch
 
         torch.set_num_threads(threads)
+        try:
+            import cv2
+        except ImportError:
+            return
+        cv2.setNumThreads(threads)
 
 
 # -- child processes -------------------------------------------------------------------------

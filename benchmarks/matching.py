@@ -16,7 +16,10 @@ Each method runs in its own process, so its peak memory is its own: the table gi
 growth of the resident set's peak (ru_maxrss) over its value once the data is loaded. Times
 are per frame, after one warm-up frame. Accuracy columns are the Table 1 statistics against the
 ground truth (Noc and All). Below the table, per input: sgm's time relative to
-``opencv_sgbm_hh`` (the same 8 paths) and bm+wild's relative to ``opencv_sgbm_3way``.
+``opencv_sgbm_hh`` (the same 8 paths) and bm+wild's relative to ``opencv_sgbm_3way``, first
+from the table, then timed in one process, the two methods alternating frame by frame
+(``--paired-frames`` each, medians), which the machine's drift from process to process
+cannot tilt. ``--threads`` sets OpenCV's threads too (MODE_SGBM_3WAY is parallel).
 
     python benchmarks/matching.py                 # the full table
     python benchmarks/matching.py --kitti-frames 1 --synth-frames 8 --methods bm bm+wild
@@ -116,6 +119,40 @@ def worker(method: str, data: str, count: int, size: list[int], max_disp: int, r
     }
 
 
+def paired_worker(methods: list[str], data: str, count: int, size: list[int], max_disp: int,
+                  root: str, params: dict, threads: int) -> dict:
+    """Time two methods in this process, alternating on the same frames; the medians."""
+    import statistics
+
+    import revlight
+    from revlight.proxies.traditional import TraditionalProxy
+
+    set_threads(threads)
+    frames = load_frames(data, count + 1, size, root, params)
+    sources = []
+    for method in methods:
+        matcher_cfg, filter_cfg = METHODS[method]
+        matcher = revlight.build_from_config("matcher", {**matcher_cfg, "max_disp": max_disp})
+        sources.append(TraditionalProxy(matcher, filter_cfg))
+    for source in sources:
+        source(frames[0])  # warm-up
+    times: list[list[float]] = [[] for _ in sources]
+    for frame in frames[1:] or frames:
+        for source, seconds in zip(sources, times):
+            start = time.perf_counter()
+            source(frame)
+            seconds.append(time.perf_counter() - start)
+    return {"methods": methods, "data": data, "frames": len(times[0]),
+            "seconds": [statistics.median(t) for t in times]}
+
+
+def worker_or_pair(**job):
+    """A child's job: one method's measurements, or a pair's alternating times."""
+    if "methods" in job:
+        return paired_worker(**job)
+    return worker(**job)
+
+
 def table(rows: list[dict]) -> str:
     """The markdown table of every measurement, with the time ratio to StereoSGBM."""
     reference = {r["data"]: r["seconds"] for r in rows if r["method"] == REFERENCE}
@@ -155,9 +192,11 @@ def main(argv: list[str] | None = None) -> None:
                         help="the synthetic dataset (default: data=synth's root; generated "
                              "there if missing)")
     parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--paired-frames", type=int, default=5,
+                        help="frames of each ratio's alternating timing (0: none)")
     args = parser.parse_args(argv)
     if args.child:
-        answer_child(args.child, worker)
+        answer_child(args.child, worker_or_pair)
         return
     size, max_disp, params = list(KITTI_SIZE), dict(MAX_DISP), {}
     smoke = apply_smoke(args, kitti_frames=1, synth_frames=1, threads=1)
@@ -180,6 +219,17 @@ def main(argv: list[str] | None = None) -> None:
     lines = ratio_lines(rows)
     if lines:
         print("\n" + "\n".join(lines))
+    pairs = [{"methods": list(pair), "data": data, "count": 1 if smoke else args.paired_frames,
+              "size": size, "max_disp": max_disp[data], "root": root, "params": params,
+              "threads": args.threads}
+             for data in args.inputs for pair in RATIOS
+             if args.paired_frames > 0 and all(m in args.methods for m in pair)]
+    if pairs:
+        print("\nTimed in one process, alternating (medians):\n")
+        for pair in run_children(__file__, pairs, together=smoke):
+            (method, ref), (a, b) = pair["methods"], pair["seconds"]
+            print(f"- {pair['data']}: {method} / {ref} = {a / b:.2f} ({a:.3f} s against "
+                  f"{b:.3f} s, {pair['frames']} frames each)")
 
 
 if __name__ == "__main__":

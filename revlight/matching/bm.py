@@ -69,6 +69,8 @@ class BlockMatcher(Matcher):
         self.native = native_kernels.check_native(native)
         # Costs on the program's scale: box sums of Hamming distances / (bits x cells).
         self.scale = 1.0 / (census_bits(census_window) * block * block)
+        # The native volume's memory, kept from frame to frame (see native.Buffers).
+        self._volumes = native_kernels.Buffers()
 
     def __repr__(self) -> str:
         return (
@@ -97,7 +99,7 @@ class BlockMatcher(Matcher):
         codes_left, codes_right = self.census(left), self.census(right)
         if self.edges == "authors" and native_kernels.use(self.native, left):
             return native_kernels.census_volume(codes_left, codes_right, self.max_disp + 1,
-                                                self.block, self.scale)
+                                                self.block, self.scale, self._volumes)
         return census_cost_volume(codes_left, codes_right, self.max_disp, self.block,
                                   self.edges, self.scale)
 

@@ -34,6 +34,7 @@ import os
 import platform
 import shutil
 import subprocess
+import sys
 import tempfile
 import threading
 import warnings
@@ -50,6 +51,8 @@ SOURCE = Path(__file__).with_name("kernels.c")
 FLAGS = ("-O3", "-std=c99", "-shared", "-fPIC")
 #: Tried first; dropped if the compiler refuses it.
 NATIVE_ARCH = "-march=native"
+#: Rows that the volume scans (winner-take-all, second minimum) read together from each plane.
+ROW_BAND = 8
 #: Largest APKR window the kernel's partial sums hold.
 MAX_APKR_WINDOW = 1023
 
@@ -60,9 +63,9 @@ _P = ctypes.c_void_p
 _I = ctypes.c_int
 _F = ctypes.c_float
 _SIGNATURES = {
-    "rl_census_box_costs": (_P, _P, _I, _I, _I, _I, _I, _F, _P, _P, _P, _P),
-    "rl_wta": (_P, _I, _I, _I, _I, _I, _P, _P, _P, _P),
-    "rl_second_minimum_index": (_P, _P, _I, _I, _I, _I, _I, _P, _P),
+    "rl_census_box_costs": (_P, _P, _I, _I, _I, _I, _I, _I, _I, _I, _F, _P, _P, _P, _P),
+    "rl_wta": (_P, _I, _I, _I, _I, _I, _I, _P, _P, _P, _P),
+    "rl_second_minimum_index": (_P, _P, _I, _I, _I, _I, _I, _I, _P, _P),
     "rl_apkr_window_sums": (_P, _P, _P, _I, _I, _I, _I, _F, _I, _I, _P),
     "rl_count_between": (_P, _P, _P, _I, _I, _I, _I, _I, _P),
     "rl_median_counts": (_P, _P, _P, _I, _I, _I, _I, _I, _P, _P),
@@ -248,6 +251,59 @@ def _scratch(n: int | tuple[int, ...], dtype: type, fill: int | None = None) -> 
     return np.empty(n, dtype=dtype) if fill is None else np.full(n, fill, dtype=dtype)
 
 
+def _storage_users(tensor: Tensor) -> tuple[int, int] | None:
+    """Who holds ``tensor``'s storage: the count of its tensors and storage handles, and the
+    Python references to its storage object (a user may hold that object itself, which
+    torch then hands out again rather than a new one). None: torch cannot count them."""
+    count = getattr(torch._C, "_storage_Use_Count", None)
+    if count is None:
+        return None
+    try:
+        storage = tensor.untyped_storage()
+        return int(count(storage._cdata)), sys.getrefcount(storage)
+    except (AttributeError, RuntimeError, TypeError):
+        return None
+
+
+class Buffers:
+    """Large results (cost volumes) written into memory kept from earlier calls.
+
+    A fresh 360 MB volume (KITTI's size, 193 candidates) costs about 150 ms of page faults
+    before a byte of it is written, twice what BM's kernel takes to fill it; a kept one
+    costs nothing. :meth:`empty` hands out a new tensor on the storage of a kept buffer of
+    that shape and dtype that nothing else references any more (no tensor, view, numpy
+    array or storage object made from an earlier result is alive), or a fresh one that it
+    keeps, at most ``keep`` of them (two: a caller that holds the last result while asking
+    for the next one alternates between two buffers). A result is thus never written while
+    anything can read it. Where torch cannot count the users of a storage, every call gets
+    fresh memory. Copies and pickles of the owner start with none kept.
+    """
+
+    def __init__(self, keep: int = 2) -> None:
+        self.keep = keep
+        self._kept: list[tuple[Tensor, tuple[int, int]]] = []  # (buffer, users alone)
+
+    def __getstate__(self) -> dict:
+        return {"keep": self.keep, "_kept": []}
+
+    def empty(self, shape: tuple[int, ...], dtype: torch.dtype = torch.float32) -> Tensor:
+        """A tensor of ``shape`` and ``dtype`` on the CPU, its contents undefined."""
+        shape = tuple(shape)
+        for buffer, alone in self._kept:
+            if (tuple(buffer.shape) == shape and buffer.dtype == dtype
+                    and _storage_users(buffer) == alone):
+                return buffer.view(shape)
+        fresh = torch.empty(shape, dtype=dtype)
+        alone = _storage_users(fresh)
+        if alone is None:
+            return fresh
+        # Free the kept buffers of other shapes first, then the oldest.
+        self._kept = [k for k in self._kept if tuple(k[0].shape) == shape
+                      and k[0].dtype == dtype][-(self.keep - 1):] if self.keep > 1 else []
+        self._kept.append((fresh, alone))
+        return fresh.view(shape)
+
+
 def _codes(codes: Tensor) -> Tensor:
     if codes.dtype != torch.int32 or codes.dim() != 4 or codes.shape[1] != 1:
         raise ValueError(f"census codes must be int32 B x 1 x H x W, got {codes.dtype} "
@@ -255,7 +311,8 @@ def _codes(codes: Tensor) -> Tensor:
     return codes.contiguous()
 
 
-def census_volume(left: Tensor, right: Tensor, ncand: int, block: int, scale: float) -> Tensor:
+def census_volume(left: Tensor, right: Tensor, ncand: int, block: int, scale: float,
+                  buffers: Buffers | None = None) -> Tensor:
     """:func:`revlight.matching.census.census_cost_volume` with ``edges="authors"``.
 
     Args:
@@ -263,6 +320,7 @@ def census_volume(left: Tensor, right: Tensor, ncand: int, block: int, scale: fl
         ncand: number of candidates (max_disp + 1).
         block: odd box side.
         scale: factor of every cost (float32 multiply).
+        buffers: where the volume's memory comes from (fresh memory when None).
 
     Returns:
         B x ncand x H x W float32, contiguous.
@@ -270,7 +328,8 @@ def census_volume(left: Tensor, right: Tensor, ncand: int, block: int, scale: fl
     lib = library()
     left, right = _codes(left), _codes(right)
     batch, _, height, width = left.shape
-    cost = torch.empty(batch, ncand, height, width, dtype=torch.float32)
+    shape = (batch, ncand, height, width)
+    cost = buffers.empty(shape) if buffers is not None else torch.empty(shape)
     for b in range(batch):
         lc, rc, out = left[b, 0], right[b, 0], cost[b]
 
@@ -278,7 +337,8 @@ def census_volume(left: Tensor, right: Tensor, ncand: int, block: int, scale: fl
             d0, d1 = part
             ring, acc = _scratch(block * width, np.int32), _scratch(2 * width, np.int32)
             lib.rl_census_box_costs(_ptr(lc), _ptr(rc), height, width, block // 2, d0, d1,
-                                    scale, _ptr(ring), _ptr(acc), _ptr(out[d0]), None)
+                                    0, width, 0, scale, _ptr(ring), _ptr(acc), _ptr(out[d0]),
+                                    None)
 
         _parallel(job, _split(ncand))
     return cost
@@ -288,13 +348,17 @@ def census_self_min(codes: Tensor, radius: int, block: int) -> Tensor:
     """The lowest integer box cost of each pixel against itself shifted by s, over
     0 < |s| <= radius, a column outside the image being column 0 (``edges="authors"``).
 
+    Each positive shift's sums serve the negative one too: the box of x at -s holds the
+    pairs of cells of the box of x + s at +s, wherever neither reaches outside the image
+    (r <= x < W - s - r); only the columns outside that range are summed at -s.
+
     Returns:
         B x 1 x H x W int32 (unscaled sums).
     """
     lib = library()
     codes = _codes(codes)
     batch, _, height, width = codes.shape
-    shifts = [s for s in range(-radius, radius + 1) if s != 0]
+    r = block // 2
     best = torch.empty(codes.shape, dtype=torch.int32)
     for b in range(batch):
         image = codes[b, 0]
@@ -302,16 +366,23 @@ def census_self_min(codes: Tensor, radius: int, block: int) -> Tensor:
         def job(part, image=image):
             mine = _scratch((height, width), np.int32, fill=np.iinfo(np.int32).max)
             ring, acc = _scratch(block * width, np.int32), _scratch(2 * width, np.int32)
-            segment = shifts[part[0]:part[1]]
-            runs = [r for r in ([s for s in segment if s < 0], [s for s in segment if s > 0])
-                    if r]
-            for run in runs:
-                lib.rl_census_box_costs(_ptr(image), _ptr(image), height, width, block // 2,
-                                        run[0], run[-1] + 1, 1.0, _ptr(ring), _ptr(acc), None,
+
+            def sums(d, c0, c1, mirror):
+                lib.rl_census_box_costs(_ptr(image), _ptr(image), height, width, r, d, d + 1,
+                                        c0, c1, mirror, 1.0, _ptr(ring), _ptr(acc), None,
                                         _ptr(mine))
+
+            for s in range(part[0] + 1, part[1] + 1):
+                sums(s, 0, width, 1)
+                lo, hi = min(r, width), width - s - r
+                if hi > lo:
+                    sums(-s, 0, lo, 0)
+                    sums(-s, hi, width, 0)
+                else:
+                    sums(-s, 0, width, 0)
             return mine
 
-        mins = _parallel(job, _split(len(shifts)))
+        mins = _parallel(job, _split(radius))
         best[b, 0] = torch.from_numpy(np.stack(mins).min(0))
     return best
 
@@ -332,21 +403,24 @@ def winner_take_all(cost: Tensor) -> tuple[Tensor, Tensor]:
         (left, right), B x 1 x H x W float32 each.
     """
     cost = _volume(cost)
-    return _winners(library().rl_wta, cost, *cost.shape)
+    return _winners(library().rl_wta, cost, *cost.shape, band=ROW_BAND)
 
 
 def _winners(kernel: Any, volume: Tensor, batch: int, ncand: int, height: int,
-             width: int) -> tuple[Tensor, Tensor]:
-    """Both views' disparities from ``kernel`` (``rl_wta`` or ``rl_wta_last``) on the
-    contiguous ``volume`` of ``batch`` x ``ncand`` candidates x ``height`` x ``width``, in
-    the kernel's layout, split over threads by rows."""
+             width: int, band: int | None = None) -> tuple[Tensor, Tensor]:
+    """Both views' disparities from ``kernel`` (``rl_wta``, which reads the rows in bands
+    of ``band``, or ``rl_wta_last``, band None) on the contiguous ``volume`` of ``batch`` x
+    ``ncand`` candidates x ``height`` x ``width``, in the kernel's layout, split over threads
+    by rows."""
     left = torch.empty(batch, 1, height, width, dtype=torch.float32)
     right = torch.empty_like(left)
+    cells = width if band is None else 2 * band * width
+    banded = () if band is None else (band,)
 
     def call(b: int, y0: int, y1: int) -> None:
-        best, arg = _scratch(width, np.float32), _scratch(width, np.int32)
-        kernel(_ptr(volume[b]), ncand, height, width, y0, y1, _ptr(left[b]), _ptr(right[b]),
-               _ptr(best), _ptr(arg))
+        best, arg = _scratch(cells, np.float32), _scratch(cells, np.int32)
+        kernel(_ptr(volume[b]), ncand, height, width, y0, y1, *banded, _ptr(left[b]),
+               _ptr(right[b]), _ptr(best), _ptr(arg))
 
     _by_rows(batch, height, call)
     return left, right
@@ -366,9 +440,9 @@ def second_minimum_index(cost: Tensor, own: Tensor) -> Tensor:
     out = torch.empty(own.shape, dtype=torch.int64)
 
     def call(b: int, y0: int, y1: int) -> None:
-        best = _scratch(width, np.float32)
+        best = _scratch(ROW_BAND * width, np.float32)
         lib.rl_second_minimum_index(_ptr(cost[b]), _ptr(own[b]), ncand, height, width,
-                                    y0, y1, _ptr(out[b]), _ptr(best))
+                                    y0, y1, ROW_BAND, _ptr(out[b]), _ptr(best))
 
     _by_rows(batch, height, call)
     return out

@@ -13,34 +13,49 @@
 #include <stdint.h>
 #include <string.h>
 
+#ifndef APKR_TILE_ROWS
+#define APKR_TILE_ROWS 64
+#endif
+#ifndef APKR_TILE_COLS
+#define APKR_TILE_COLS 16
+#endif
+
 static inline int32_t popcount32(uint32_t v)
 {
+#if defined(__AVX512VPOPCNTDQ__) && defined(__AVX512VL__)
+    return __builtin_popcount(v);     /* vectorised as vpopcntd */
+#else
     v = v - ((v >> 1) & 0x55555555u);
     v = (v & 0x33333333u) + ((v >> 2) & 0x33333333u);
     v = (v + (v >> 4)) & 0x0F0F0F0Fu;
     return (int32_t)((v * 0x01010101u) >> 24);
+#endif
 }
 
-/* Hamming distances of shift d for one row: left x against right x - d, a right column
- * outside the image being column 0 (the BMVC 2017 program's rule). */
-static void row_distances(const int32_t *l, const int32_t *rc, int W, int d, int32_t *out)
+/* Hamming distances of shift d for columns a..b-1 of one row: left x against right x - d,
+ * a right column outside the image being column 0 (the BMVC 2017 program's rule). */
+static void row_distances(const int32_t *l, const int32_t *rc, int W, int d, int a, int b,
+                          int32_t *out)
 {
     int lo = d > 0 ? d : 0;           /* first x with 0 <= x - d */
     int hi = d < 0 ? W + d : W;       /* one past the last x with x - d < W */
-    if (lo > W) lo = W;
-    if (hi < 0) hi = 0;
     if (hi < lo) hi = lo;
+    lo = lo < a ? a : lo > b ? b : lo;
+    hi = hi < lo ? lo : hi > b ? b : hi;
     const uint32_t first = (uint32_t)rc[0];
-    for (int x = 0; x < lo; x++) out[x] = popcount32((uint32_t)l[x] ^ first);
+    for (int x = a; x < lo; x++) out[x] = popcount32((uint32_t)l[x] ^ first);
     for (int x = lo; x < hi; x++) out[x] = popcount32((uint32_t)l[x] ^ (uint32_t)rc[x - d]);
-    for (int x = hi; x < W; x++) out[x] = popcount32((uint32_t)l[x] ^ first);
+    for (int x = hi; x < b; x++) out[x] = popcount32((uint32_t)l[x] ^ first);
 }
 
-/* Sums of a row over the block-wide windows, cells outside the row counting 0. */
-static void row_box(const int32_t *in, int W, int r, int32_t *out)
+/* Sums over the block-wide windows of columns c0..c1-1 of a row, cells outside the row
+ * counting 0 (in must hold columns c0 - r..c1 + r - 1 that lie in the row). */
+static void row_box(const int32_t *in, int W, int r, int c0, int c1, int32_t *out)
 {
-    int a = r < W ? r : W, b = W - r > a ? W - r : a;
-    for (int x = 0; x < a; x++) {
+    int a = r > c0 ? r : c0, b = W - r < c1 ? W - r : c1;
+    if (a > c1) a = c1;
+    if (b < a) b = a;
+    for (int x = c0; x < a; x++) {
         int32_t s = 0;
         for (int k = -r; k <= r; k++) if (x + k >= 0 && x + k < W) s += in[x + k];
         out[x] = s;
@@ -51,7 +66,7 @@ static void row_box(const int32_t *in, int W, int r, int32_t *out)
         const int32_t *src = in + k;
         for (int x = a; x < b; x++) out[x] += src[x];
     }
-    for (int x = b; x < W; x++) {
+    for (int x = b; x < c1; x++) {
         int32_t s = 0;
         for (int k = -r; k <= r; k++) if (x + k >= 0 && x + k < W) s += in[x + k];
         out[x] = s;
@@ -59,46 +74,57 @@ static void row_box(const int32_t *in, int W, int r, int32_t *out)
 }
 
 /* Box sums (in-image cells, zero outside) of the Hamming distances of the shifts d0..d1-1
- * of left codes l against right codes rc, both H x W. ring: a (2r + 1) x W int32 buffer
- * (the row sums of the rows the box spans), acc: 2 x W int32. When out is not NULL, shift
- * d0 + k is written to out + k * H * W as float32 sum * scale (one float32 multiply, as
- * torch's); when best is not NULL, it is lowered to the integer sums where they are
- * smaller. The box slides down the image: each row's sums enter once and leave once. */
+ * of left codes l against right codes rc, both H x W, at columns c0..c1-1. ring: a
+ * (2r + 1) x W int32 buffer (the row sums of the rows the box spans), acc: 2 x W int32.
+ * When out is not NULL, shift d0 + k is written to out + k * H * W as float32 sum * scale
+ * (one float32 multiply, as torch's); when best is not NULL, it is lowered to the integer
+ * sums where they are smaller, and with mirror (d > 0, l and rc the same image) also at
+ * x - d where the box of x - d at shift -d holds the same pairs of cells (r <= x - d and
+ * x + r < W: no cell outside the image, no column replaced by column 0). The box slides
+ * down the image: each row's sums enter once and leave once. */
 void rl_census_box_costs(const int32_t *l, const int32_t *rc, int H, int W, int r, int d0,
-                         int d1, float scale, int32_t *ring, int32_t *acc, float *out,
-                         int32_t *best)
+                         int d1, int c0, int c1, int mirror, float scale, int32_t *ring,
+                         int32_t *acc, float *out, int32_t *best)
 {
     const int64_t plane = (int64_t)H * W;
     const int K = 2 * r + 1;
+    const int a = c0 - r > 0 ? c0 - r : 0, b = c1 + r < W ? c1 + r : W;
     int32_t *sum = acc, *dist = acc + W;
+    if (c1 <= c0) return;
     for (int d = d0; d < d1; d++) {
         float *o = out ? out + (int64_t)(d - d0) * plane : 0;
-        for (int x = 0; x < W; x++) sum[x] = 0;
+        int m0 = r + d, m1 = W - r;   /* the columns x whose sums also hold for x - d, -d */
+        for (int x = c0; x < c1; x++) sum[x] = 0;
         for (int yy = 0; yy < r && yy < H; yy++) {
             int32_t *row = ring + (int64_t)(yy % K) * W;
-            row_distances(l + (int64_t)yy * W, rc + (int64_t)yy * W, W, d, dist);
-            row_box(dist, W, r, row);
-            for (int x = 0; x < W; x++) sum[x] += row[x];
+            row_distances(l + (int64_t)yy * W, rc + (int64_t)yy * W, W, d, a, b, dist);
+            row_box(dist, W, r, c0, c1, row);
+            for (int x = c0; x < c1; x++) sum[x] += row[x];
         }
         for (int y = 0; y < H; y++) {
             int yy = y + r;
             if (yy < H) {
                 int32_t *row = ring + (int64_t)(yy % K) * W;
-                row_distances(l + (int64_t)yy * W, rc + (int64_t)yy * W, W, d, dist);
-                row_box(dist, W, r, row);
-                for (int x = 0; x < W; x++) sum[x] += row[x];
+                row_distances(l + (int64_t)yy * W, rc + (int64_t)yy * W, W, d, a, b, dist);
+                row_box(dist, W, r, c0, c1, row);
+                for (int x = c0; x < c1; x++) sum[x] += row[x];
             }
             if (o) {
                 float *line = o + (int64_t)y * W;
-                for (int x = 0; x < W; x++) line[x] = (float)sum[x] * scale;
+                for (int x = c0; x < c1; x++) line[x] = (float)sum[x] * scale;
             }
             if (best) {
                 int32_t *line = best + (int64_t)y * W;
-                for (int x = 0; x < W; x++) line[x] = sum[x] < line[x] ? sum[x] : line[x];
+                for (int x = c0; x < c1; x++) line[x] = sum[x] < line[x] ? sum[x] : line[x];
+                if (mirror && d > 0) {
+                    int32_t *back = line - d;
+                    for (int x = m0 > c0 ? m0 : c0; x < (m1 < c1 ? m1 : c1); x++)
+                        back[x] = sum[x] < back[x] ? sum[x] : back[x];
+                }
             }
             if (y - r >= 0) {
                 const int32_t *row = ring + (int64_t)((y - r) % K) * W;
-                for (int x = 0; x < W; x++) sum[x] -= row[x];
+                for (int x = c0; x < c1; x++) sum[x] -= row[x];
             }
         }
     }
@@ -107,29 +133,41 @@ void rl_census_box_costs(const int32_t *l, const int32_t *rc, int H, int W, int 
 /* Winner-take-all of both views for rows y0..y1-1 of a D x H x W volume, as
  * revlight.matching.base.winner_take_all: the lowest cost, ties to the smaller d, NaN as
  * +inf, 0 where no candidate is finite. The right view's pixel x reads cost[d, y, x + d].
- * best, arg: W-element buffers. left, right: H x W float32 disparities. */
-void rl_wta(const float *cost, int D, int H, int W, int y0, int y1, float *left, float *right,
-            float *best, int32_t *arg)
+ * The rows go in bands of `band`, each plane's rows of a band read together (a long run of
+ * memory rather than one row per plane). best, arg: 2 x band x W-element buffers. left,
+ * right: H x W float32 disparities. */
+void rl_wta(const float *cost, int D, int H, int W, int y0, int y1, int band, float *left,
+            float *right, float *best, int32_t *arg)
 {
     const int64_t plane = (int64_t)H * W;
-    for (int y = y0; y < y1; y++) {
-        for (int view = 0; view < 2; view++) {
-            for (int x = 0; x < W; x++) { best[x] = INFINITY; arg[x] = 0; }
-            for (int d = 0; d < D; d++) {
-                const float *c = cost + d * plane + (int64_t)y * W;
-                if (view == 1) {
-                    if (d >= W) break;
-                    c += d;
+    float *bl = best, *br = best + (int64_t)band * W;
+    int32_t *al = arg, *ar = arg + (int64_t)band * W;
+    for (int yb = y0; yb < y1; yb += band) {
+        const int n = yb + band < y1 ? band : y1 - yb;
+        const int64_t cells = (int64_t)n * W;
+        for (int64_t i = 0; i < cells; i++) { bl[i] = br[i] = INFINITY; al[i] = ar[i] = 0; }
+        for (int d = 0; d < D; d++) {
+            const float *c = cost + d * plane + (int64_t)yb * W;
+            for (int i = 0; i < n; i++) {
+                const float *restrict row = c + (int64_t)i * W;
+                float *restrict b0 = bl + (int64_t)i * W, *restrict b1 = br + (int64_t)i * W;
+                int32_t *restrict a0 = al + (int64_t)i * W, *restrict a1 = ar + (int64_t)i * W;
+                for (int x = 0; x < W; x++) {
+                    int better = row[x] < b0[x];
+                    b0[x] = better ? row[x] : b0[x];
+                    a0[x] = better ? d : a0[x];
                 }
-                int n = view == 1 ? W - d : W;
-                for (int x = 0; x < n; x++) {
-                    int better = c[x] < best[x];
-                    best[x] = better ? c[x] : best[x];
-                    arg[x] = better ? d : arg[x];
+                for (int x = 0; x < W - d; x++) {
+                    int better = row[x + d] < b1[x];
+                    b1[x] = better ? row[x + d] : b1[x];
+                    a1[x] = better ? d : a1[x];
                 }
             }
-            float *o = (view == 0 ? left : right) + (int64_t)y * W;
-            for (int x = 0; x < W; x++) o[x] = isfinite(best[x]) ? (float)arg[x] : 0.0f;
+        }
+        float *o = left + (int64_t)yb * W, *q = right + (int64_t)yb * W;
+        for (int64_t i = 0; i < cells; i++) {
+            o[i] = isfinite(bl[i]) ? (float)al[i] : 0.0f;
+            q[i] = isfinite(br[i]) ? (float)ar[i] : 0.0f;
         }
     }
 }
@@ -137,24 +175,35 @@ void rl_wta(const float *cost, int D, int H, int W, int y0, int y1, float *left,
 /* The program's second local minimum, as confidence.second_minimum_index: candidate d is
  * a local minimum when its cost is strictly below both neighbours' (the one neighbour at
  * d = 0 and d = D - 1); the lowest one other than own (ties to the smaller d), 0 when there
- * is none. Rows y0..y1-1; own and out are H x W int64; best a W-float buffer. */
+ * is none. Rows y0..y1-1 in bands of `band` (as rl_wta); own and out are H x W int64; best
+ * a band x W-float buffer. */
 void rl_second_minimum_index(const float *cost, const int64_t *own, int D, int H, int W,
-                             int y0, int y1, int64_t *out, float *best)
+                             int y0, int y1, int band, int64_t *out, float *best)
 {
     const int64_t plane = (int64_t)H * W;
-    for (int y = y0; y < y1; y++) {
-        const int64_t *o = own + (int64_t)y * W;
-        int64_t *idx = out + (int64_t)y * W;
-        for (int x = 0; x < W; x++) { best[x] = INFINITY; idx[x] = 0; }
+    for (int yb = y0; yb < y1; yb += band) {
+        const int n = yb + band < y1 ? band : y1 - yb;
+        const int64_t cells = (int64_t)n * W;
+        const int64_t *o = own + (int64_t)yb * W;
+        int64_t *idx = out + (int64_t)yb * W;
+        for (int64_t i = 0; i < cells; i++) { best[i] = INFINITY; idx[i] = 0; }
         for (int d = 0; d < D; d++) {
-            const float *c = cost + d * plane + (int64_t)y * W;
-            const float *prev = d > 0 ? c - plane : 0;
-            const float *next = d < D - 1 ? c + plane : 0;
-            for (int x = 0; x < W; x++) {
-                int minimum = (!prev || c[x] < prev[x]) && (!next || c[x] < next[x]) &&
-                              o[x] != d && c[x] < best[x];
-                best[x] = minimum ? c[x] : best[x];
-                idx[x] = minimum ? d : idx[x];
+            const float *restrict c = cost + d * plane + (int64_t)yb * W;
+            const float *restrict prev = d > 0 ? c - plane : 0;
+            const float *restrict next = d < D - 1 ? c + plane : 0;
+            if (prev && next) {
+                for (int64_t i = 0; i < cells; i++) {
+                    int minimum = c[i] < prev[i] && c[i] < next[i] && o[i] != d && c[i] < best[i];
+                    best[i] = minimum ? c[i] : best[i];
+                    idx[i] = minimum ? d : idx[i];
+                }
+            } else {
+                for (int64_t i = 0; i < cells; i++) {
+                    int minimum = (!prev || c[i] < prev[i]) && (!next || c[i] < next[i]) &&
+                                  o[i] != d && c[i] < best[i];
+                    best[i] = minimum ? c[i] : best[i];
+                    idx[i] = minimum ? d : idx[i];
+                }
             }
         }
     }
@@ -163,7 +212,9 @@ void rl_second_minimum_index(const float *cost, const int64_t *own, int D, int H
 /* The program's APKR window sums for rows y0..y1-1: for each pixel p, the sum over the
  * in-image pixels q of its window of (cost[c2(p), q] + eps) / (cost[c1(p), q] + eps).
  * c1, c2: H x W int64 candidates in 0..D-1; out: H x W float32. The sum is accumulated per
- * window column (partial sums that the compiler vectorises), then added up. */
+ * window column (partial sums that the compiler vectorises), then added up. The pixels go
+ * in tiles of APKR_TILE_ROWS x APKR_TILE_COLS, so that the planes' rows that neighbouring
+ * windows share are read while still in cache (each pixel's sum is the same). */
 void rl_apkr_window_sums(const float *cost, const int64_t *c1, const int64_t *c2, int D,
                          int H, int W, int window, float eps, int y0, int y1, float *out)
 {
@@ -171,22 +222,28 @@ void rl_apkr_window_sums(const float *cost, const int64_t *c1, const int64_t *c2
     const int r = window / 2;
     float partial[1024];
     (void)D;
-    for (int y = y0; y < y1; y++) {
-        int ya = y - r < 0 ? 0 : y - r, yb = y + r >= H ? H - 1 : y + r;
-        for (int x = 0; x < W; x++) {
-            int xa = x - r < 0 ? 0 : x - r, xb = x + r >= W ? W - 1 : x + r;
-            int n = xb - xa + 1;
-            const float *den = cost + c1[(int64_t)y * W + x] * plane;
-            const float *num = cost + c2[(int64_t)y * W + x] * plane;
-            for (int k = 0; k < n; k++) partial[k] = 0.0f;
-            for (int yy = ya; yy <= yb; yy++) {
-                const float *a = num + (int64_t)yy * W + xa;
-                const float *b = den + (int64_t)yy * W + xa;
-                for (int k = 0; k < n; k++) partial[k] += (a[k] + eps) / (b[k] + eps);
+    for (int ty = y0; ty < y1; ty += APKR_TILE_ROWS) {
+        int ty1 = ty + APKR_TILE_ROWS < y1 ? ty + APKR_TILE_ROWS : y1;
+        for (int tx = 0; tx < W; tx += APKR_TILE_COLS) {
+            int tx1 = tx + APKR_TILE_COLS < W ? tx + APKR_TILE_COLS : W;
+            for (int y = ty; y < ty1; y++) {
+                int ya = y - r < 0 ? 0 : y - r, yb = y + r >= H ? H - 1 : y + r;
+                for (int x = tx; x < tx1; x++) {
+                    int xa = x - r < 0 ? 0 : x - r, xb = x + r >= W ? W - 1 : x + r;
+                    int n = xb - xa + 1;
+                    const float *den = cost + c1[(int64_t)y * W + x] * plane;
+                    const float *num = cost + c2[(int64_t)y * W + x] * plane;
+                    for (int k = 0; k < n; k++) partial[k] = 0.0f;
+                    for (int yy = ya; yy <= yb; yy++) {
+                        const float *a = num + (int64_t)yy * W + xa;
+                        const float *b = den + (int64_t)yy * W + xa;
+                        for (int k = 0; k < n; k++) partial[k] += (a[k] + eps) / (b[k] + eps);
+                    }
+                    float s = 0.0f;
+                    for (int k = 0; k < n; k++) s += partial[k];
+                    out[(int64_t)y * W + x] = s;
+                }
             }
-            float s = 0.0f;
-            for (int k = 0; k < n; k++) s += partial[k];
-            out[(int64_t)y * W + x] = s;
         }
     }
 }

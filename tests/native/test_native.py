@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import math
+import pickle
 import warnings
+
+import numpy as np
 
 import pytest
 import torch
@@ -75,6 +78,51 @@ def test_census_self_min_equals_the_torch_self_matching(width):
         assert torch.equal(got, expected), radius
 
 
+@pytest.mark.parametrize("holder", ["view", "numpy", "storage", "detach"])
+def test_buffers_reuse_a_volume_only_once_nothing_holds_it(holder):
+    shape = (1, 3, 4, 5)
+    buffers = native.Buffers()
+    first = buffers.empty(shape)
+    address = first.data_ptr()
+    del first
+    again = buffers.empty(shape)  # nothing holds the first: its memory again
+    assert again.data_ptr() == address
+    kept = {"view": lambda t: t[0, 1:], "numpy": lambda t: t.numpy(),
+            "storage": lambda t: t.untyped_storage(), "detach": lambda t: t.detach()}[holder](again)
+    del again
+    other = buffers.empty(shape)  # something made from it is alive: other memory
+    assert other.data_ptr() != address
+    del other, kept
+    assert buffers.empty(shape).data_ptr() == address  # the oldest free one
+    assert buffers.empty((2, 3, 4, 5)).shape == (2, 3, 4, 5)  # another shape: fresh
+
+
+def test_buffers_keep_two_and_copies_keep_none():
+    buffers = native.Buffers()
+    a, b = buffers.empty((2, 2)), buffers.empty((2, 2))
+    c = buffers.empty((2, 2))  # a, b alive: a third, kept in place of the oldest (a)
+    addresses = {a.data_ptr(), b.data_ptr(), c.data_ptr()}
+    assert len(addresses) == 3
+    del b
+    assert buffers.empty((2, 2)).data_ptr() not in (a.data_ptr(), c.data_ptr())
+    copy = pickle.loads(pickle.dumps(buffers))
+    assert copy.keep == 2 and copy._kept == []
+
+
+def test_block_matcher_volumes_stay_the_same_when_their_memory_is_reused():
+    g = torch.Generator().manual_seed(3)
+    left, right = torch.rand(1, 3, 12, 30, generator=g), torch.rand(1, 3, 12, 30, generator=g)
+    matcher = BlockMatcher(max_disp=6, native=True)
+    held = matcher.cost_volume(left, right)
+    copy = held.clone()
+    for _ in range(3):  # the held volume is never written; the others share memory
+        other = matcher.cost_volume(right, left)
+        assert other.data_ptr() != held.data_ptr()
+        del other
+    assert torch.equal(held, copy)
+    torch.testing.assert_close(matcher.cost_volume(left, right), copy, rtol=0, atol=0)
+
+
 def test_winner_take_all_equals_the_shared_one_with_ties_inf_and_nan():
     cost = integer_volume(3, (2, 6, 5, 9))
     cost[0, :, 0, 0] = math.inf  # nothing finite: 0
@@ -84,29 +132,34 @@ def test_winner_take_all_equals_the_shared_one_with_ties_inf_and_nan():
     assert torch.equal(left, expected.disparity)
     assert torch.equal(right, expected.disparity_right)
     wide = integer_volume(4, (1, 12, 3, 7))  # candidates beyond the image width
-    expected = fast_winner_take_all(wide)
-    left, right = native.winner_take_all(wide)
-    assert torch.equal(left, expected.disparity)
-    assert torch.equal(right, expected.disparity_right)
+    # Rows in several bands of native.ROW_BAND, the last one short, split over threads.
+    tall = integer_volume(5, (1, 7, 2 * native.ROW_BAND + 5, 13))
+    for volume in (wide, tall):
+        expected = fast_winner_take_all(volume)
+        left, right = native.winner_take_all(volume)
+        assert torch.equal(left, expected.disparity)
+        assert torch.equal(right, expected.disparity_right)
 
 
+@pytest.mark.parametrize("height", [6, 2 * native.ROW_BAND + 3])
 @pytest.mark.parametrize("ncand", [2, 3, 9])
-def test_second_minimum_index_equals_the_torch_scan(ncand):
-    cost = integer_volume(ncand, (2, ncand, 6, 11), levels=3)
+def test_second_minimum_index_equals_the_torch_scan(ncand, height):
+    cost = integer_volume(ncand, (2, ncand, height, 11), levels=3)
     g = torch.Generator().manual_seed(5)
     # Any disparity, not only the winner: the own candidate is an input.
-    disp = torch.randint(0, ncand, (2, 1, 6, 11), generator=g).float()
+    disp = torch.randint(0, ncand, (2, 1, height, 11), generator=g).float()
     expected = C.second_minimum_index(cost, disp, native=False)
     assert torch.equal(C.second_minimum_index(cost, disp, native=True), expected)
     assert torch.equal(native.second_minimum_index(cost, disp.long()), expected)
 
 
+@pytest.mark.parametrize("size", [(13, 30), (75, 41)], ids=["one-tile-high", "tiles"])
 @pytest.mark.parametrize("window", [1, 5, 25])
-def test_apkr_window_sums_equal_the_torch_sums(window):
+def test_apkr_window_sums_equal_the_torch_sums(window, size):
     g = torch.Generator().manual_seed(window)
-    cost = torch.rand(2, 7, 13, 30, generator=g)
-    c1 = torch.randint(0, 7, (2, 1, 13, 30), generator=g)
-    c2 = torch.randint(0, 7, (2, 1, 13, 30), generator=g)
+    cost = torch.rand(2, 7, *size, generator=g)
+    c1 = torch.randint(0, 7, (2, 1, *size), generator=g)
+    c2 = torch.randint(0, 7, (2, 1, *size), generator=g)
     expected = C.apkr_at_centre(cost, c1, c2, window, compile=False, native=False)
     got = C.apkr_at_centre(cost, c1, c2, window, native=True)
     torch.testing.assert_close(got, expected, rtol=1e-5, atol=1e-5)
