@@ -129,6 +129,8 @@ class SGM(Matcher):
         self.median = bool(median)
         self.adaptive_p2 = bool(adaptive_p2)
         self.native = native_kernels.check_native(native)
+        # The native volume's memory, kept from frame to frame (see native.Buffers).
+        self._volumes = native_kernels.Buffers()
 
     def __repr__(self) -> str:
         return (
@@ -154,7 +156,7 @@ class SGM(Matcher):
             # The kernel computes the pixel costs where it needs them: no volume of them.
             total = native_kernels.sgm_census_aggregate(
                 left_census, right_census, self.max_disp + 1, impossible, self.paths,
-                self.p1, self.p2, grey, mask=True)
+                self.p1, self.p2, grey, mask=True, buffers=self._volumes)
             return total.permute(0, 3, 1, 2)
         pixel = pixel_costs(left_census, right_census, self.max_disp, self.block, impossible)
         total = aggregate(pixel, self.paths, self.p1, self.p2, grey, native=self.native,

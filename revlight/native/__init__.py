@@ -618,7 +618,7 @@ def sgm_aggregate(cost: Tensor, paths: int, p1: float, p2: float,
 
 def sgm_census_aggregate(left: Tensor, right: Tensor, ncand: int, impossible: float,
                          paths: int, p1: float, p2: float, grey: Tensor | None = None,
-                         mask: bool = False) -> Tensor:
+                         mask: bool = False, buffers: Buffers | None = None) -> Tensor:
     """:func:`sgm_aggregate` of the pixel costs that
     :func:`revlight.matching.sgm.pixel_costs` computes with ``block=1`` (the Hamming
     distances of left x and right x - d, ``impossible`` where x - d < 0), computed where
@@ -629,6 +629,7 @@ def sgm_census_aggregate(left: Tensor, right: Tensor, ncand: int, impossible: fl
         ncand: number of candidates (max_disp + 1).
         impossible: the (float32) cost of the impossible candidates, and the costs' bound.
         paths, p1, p2, grey, mask: as :func:`sgm_aggregate`'s.
+        buffers: where the result's memory comes from (fresh memory when None).
 
     Returns:
         B x H x W x ncand float32, contiguous.
@@ -639,18 +640,18 @@ def sgm_census_aggregate(left: Tensor, right: Tensor, ncand: int, impossible: fl
                          f"{tuple(right.shape)}")
     batch, _, height, width = left.shape
     return _sgm((batch, height, width, ncand), None, (left, right), impossible, paths, p1, p2,
-                grey, mask)
+                grey, mask, buffers)
 
 
 def _sgm(shape: tuple[int, ...], cost: Tensor | None, codes: tuple[Tensor, Tensor] | None,
          impossible: float, paths: int, p1: float, p2: float, grey: Tensor | None,
-         mask: bool) -> Tensor:
+         mask: bool, buffers: Buffers | None = None) -> Tensor:
     """The two passes of every image of a B x H x W x N volume, from its costs or codes."""
     lib = library()
     if paths not in (4, 8):
         raise ValueError(f"paths must be 4 or 8, got {paths!r}")
     batch, height, width, ncand = shape
-    total = torch.empty(shape, dtype=torch.float32)
+    total = buffers.empty(shape) if buffers is not None else torch.empty(shape)
     if total.numel() == 0:
         return total
     if grey is not None:
