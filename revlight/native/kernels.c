@@ -13,6 +13,8 @@
 #include <stdint.h>
 #include <string.h>
 
+/* APKR: the program's window side, and the tiles its pixels are summed in. */
+#define APKR_WINDOW 25
 #ifndef APKR_TILE_ROWS
 #define APKR_TILE_ROWS 64
 #endif
@@ -233,14 +235,27 @@ void rl_apkr_window_sums(const float *cost, const int64_t *c1, const int64_t *c2
                     int n = xb - xa + 1;
                     const float *den = cost + c1[(int64_t)y * W + x] * plane;
                     const float *num = cost + c2[(int64_t)y * W + x] * plane;
-                    for (int k = 0; k < n; k++) partial[k] = 0.0f;
-                    for (int yy = ya; yy <= yb; yy++) {
-                        const float *a = num + (int64_t)yy * W + xa;
-                        const float *b = den + (int64_t)yy * W + xa;
-                        for (int k = 0; k < n; k++) partial[k] += (a[k] + eps) / (b[k] + eps);
-                    }
                     float s = 0.0f;
-                    for (int k = 0; k < n; k++) s += partial[k];
+                    if (n == APKR_WINDOW) {
+                        /* The program's window, whole: a loop of constant length, which the
+                         * compiler vectorises without remainder loops (the same sums). */
+                        float whole[APKR_WINDOW] = {0};
+                        for (int yy = ya; yy <= yb; yy++) {
+                            const float *a = num + (int64_t)yy * W + xa;
+                            const float *b = den + (int64_t)yy * W + xa;
+                            for (int k = 0; k < APKR_WINDOW; k++)
+                                whole[k] += (a[k] + eps) / (b[k] + eps);
+                        }
+                        for (int k = 0; k < APKR_WINDOW; k++) s += whole[k];
+                    } else {
+                        for (int k = 0; k < n; k++) partial[k] = 0.0f;
+                        for (int yy = ya; yy <= yb; yy++) {
+                            const float *a = num + (int64_t)yy * W + xa;
+                            const float *b = den + (int64_t)yy * W + xa;
+                            for (int k = 0; k < n; k++) partial[k] += (a[k] + eps) / (b[k] + eps);
+                        }
+                        for (int k = 0; k < n; k++) s += partial[k];
+                    }
                     out[(int64_t)y * W + x] = s;
                 }
             }
