@@ -3,17 +3,19 @@ training step in the same run: how close to what this CPU does the MCN's parts r
 
 FLOPs are counted with ``torch.utils.flop_counter`` (convolutions and matrix products, forward
 and backward), once per row; seconds are the mean of ``--runs`` timed calls after one
-warm-up. Rows, at the main job's sizes (the synthetic data, ``data=synth``):
+warm-up, measured ``--rounds`` times with every row in turn (the median is printed: the
+machine's speed drifts by 10-30% over minutes, and in turn each row meets the same drift). Rows, at the main job's sizes (the synthetic data, ``data=synth``):
 
 - ``PSMNet train step`` (the reference): B = 2, the stereo crop 64 x 192, max disparity 64,
   the sum of its outputs' mean absolute values as the loss, Adam;
 - ``MCN train step``: ``MCNModule.losses`` (berHu on both heads, reconstruction, smoothness)
-  of a batch of 2 frames of 128 x 384 at width 0.25, backward, Adam: what ``task=train_mcn``
-  runs a step, in the layout it trains in (``--layout``: channels-last weights on the CPU,
-  ``task.channels_last``, or channels-first);
+  of a batch of 2 crops of 128 x 192 (the README's schedule, ``schedule.mcn_crop``) at width
+  0.25, backward, Adam: what ``task=train_mcn`` runs a step, in the layout it trains in
+  (``--layout``: channels-last weights on the CPU, ``task.channels_last``, or
+  channels-first);
 - ``MCN network alone``: the same network's forward and backward with a plain loss (the
   mean absolute values of its outputs): what its convolutions reach without the loss terms;
-- ``consensus``: the N = 50 inferences of one view of one frame, 10 at a time, as
+- ``consensus``: the N = 50 inferences of one view of one 128 x 384 frame, 10 at a time, as
   ``task=distill`` runs them (channels-last weights).
 
 ``x PSMNet``: the row's rate over the reference's. Prints a markdown table.
@@ -24,6 +26,7 @@ warm-up. Rows, at the main job's sizes (the synthetic data, ``data=synth``):
 
 from __future__ import annotations
 
+import statistics
 from collections.abc import Callable
 
 import torch
@@ -35,11 +38,12 @@ from revlight.consensus import Consensus
 
 from _common import apply_smoke, benchmark_parser, markdown_table, set_threads, time_calls
 
-#: The main job's sizes: frames, MCN width, the stereo crop, max disparity, consensus N.
-SIZES = {"frame": (128, 384), "width": 0.25, "crop": (64, 192), "max_disp": 64, "n": 50,
-         "batch": 10}
-SMOKE_SIZES = {"frame": (64, 128), "width": 0.25, "crop": (64, 64), "max_disp": 16, "n": 2,
-               "batch": 2}
+#: The main job's sizes: frames (the consensus reads them whole), the MCN's training crop and
+#: width, the stereo crop, max disparity, consensus N and its batch.
+SIZES = {"frame": (128, 384), "mcn_crop": (128, 192), "width": 0.25, "crop": (64, 192),
+         "max_disp": 64, "n": 50, "batch": 10}
+SMOKE_SIZES = {"frame": (64, 128), "mcn_crop": (64, 64), "width": 0.25, "crop": (64, 64),
+               "max_disp": 16, "n": 2, "batch": 2}
 
 
 def counted(fn: Callable[[], object]) -> float:
@@ -63,9 +67,10 @@ def psmnet_step(size: dict) -> Callable[[], None]:
     return step
 
 
-def frames(size: dict, batch: int, generator: torch.Generator) -> dict:
-    """A batch of random frames with proxies of ~15% density, as the MCN trains on."""
-    h, w = size["frame"]
+def frames(size: dict, batch: int, generator: torch.Generator, key: str = "frame") -> dict:
+    """A batch of random frames (of ``size[key]``) with proxies of ~15% density, as the MCN
+    trains on."""
+    h, w = size[key]
 
     def proxy() -> torch.Tensor:
         values = torch.rand(batch, 1, h, w, generator=generator) * size["max_disp"]
@@ -81,7 +86,7 @@ def mcn_step(size: dict, channels_last: bool) -> Callable[[], None]:
     module = MCNModule({"name": "monoresmatch", "width": size["width"]},
                        channels_last=channels_last)
     module.layout()
-    batch = frames(size, 2, torch.Generator().manual_seed(0))
+    batch = frames(size, 2, torch.Generator().manual_seed(0), "mcn_crop")
     optimizer = torch.optim.Adam(module.parameters(), 1e-4)
 
     def step() -> None:
@@ -98,7 +103,7 @@ def mcn_network_step(size: dict) -> Callable[[], None]:
     torch.manual_seed(0)
     net = revlight.build("completion", "monoresmatch", width=size["width"]).train()
     net = net.to(memory_format=torch.channels_last)
-    batch = frames(size, 2, torch.Generator().manual_seed(0))
+    batch = frames(size, 2, torch.Generator().manual_seed(0), "mcn_crop")
     optimizer = torch.optim.Adam(net.parameters(), 1e-4)
 
     def step() -> None:
@@ -123,38 +128,45 @@ def consensus_view(size: dict) -> Callable[[], None]:
     return infer
 
 
-def measure(size: dict, runs: int, layouts: list[str]) -> list[tuple]:
-    """Rows (what, size, GFLOP, seconds); the first is the reference."""
+def measure(size: dict, runs: int, layouts: list[str], rounds: int = 1) -> list[tuple]:
+    """Rows (what, size, GFLOP, seconds: the median over ``rounds``); the first is the
+    reference."""
     h, w = size["frame"]
+    mh, mw = size["mcn_crop"]
     ch, cw = size["crop"]
     jobs = [("PSMNet train step", f"B2, {ch} x {cw}", psmnet_step(size), runs)]
     for layout in layouts:
-        jobs.append((f"MCN train step, {layout}", f"B2, {h} x {w}, width {size['width']}",
+        jobs.append((f"MCN train step, {layout}", f"B2, {mh} x {mw}, width {size['width']}",
                      mcn_step(size, layout == "channels-last"), runs))
-    jobs.append(("MCN network alone, channels-last", f"B2, {h} x {w}, width {size['width']}",
+    jobs.append(("MCN network alone, channels-last", f"B2, {mh} x {mw}, width {size['width']}",
                  mcn_network_step(size), runs))
     jobs.append((f"consensus, N = {size['n']}", f"one view, {h} x {w}, batch {size['batch']}",
                  consensus_view(size), 1))
-    rows = []
-    for what, shape, fn, count in jobs:
-        gflop = counted(fn)
-        seconds = time_calls(fn, count)[0]
-        rows.append((what, shape, gflop, seconds))
-        print(f"[{what}: {gflop:.2f} GFLOP in {seconds:.3f} s]", flush=True)
-    return rows
+    flops = [counted(fn) for _, _, fn, _ in jobs]
+    seconds: list[list[float]] = [[] for _ in jobs]
+    for r in range(rounds):  # every row once a round, so that a slow spell hits them all
+        for (what, _, fn, count), gflop, times in zip(jobs, flops, seconds):
+            times.append(time_calls(fn, count)[0])
+            print(f"[round {r + 1}: {what}: {gflop:.2f} GFLOP in {times[-1]:.3f} s]",
+                  flush=True)
+    return [(what, shape, gflop, statistics.median(times))
+            for (what, shape, _, _), gflop, times in zip(jobs, flops, seconds)]
 
 
 def main(argv: list[str] | None = None) -> None:
     parser = benchmark_parser(__doc__, "frames 64 x 128, crop 64 x 64, N = 2, one timed run")
     parser.add_argument("--threads", type=int, default=2, help="torch's intra-op threads")
     parser.add_argument("--runs", type=int, default=5, help="timed calls of a training step")
+    parser.add_argument("--rounds", type=int, default=3,
+                        help="times every row is measured, in turn; the table gives medians")
     parser.add_argument("--layout", choices=("both", "channels-last", "channels-first"),
                         default="both", help="the MCN training step's layout(s)")
     args = parser.parse_args(argv)
     smoke = apply_smoke(args, runs=1)
     set_threads(args.threads)
     layouts = ["channels-last", "channels-first"] if args.layout == "both" else [args.layout]
-    rows = measure(SMOKE_SIZES if smoke else SIZES, args.runs, layouts)
+    rows = measure(SMOKE_SIZES if smoke else SIZES, args.runs, layouts,
+                   1 if smoke else args.rounds)
     reference = rows[0][2] / rows[0][3]
     print(f"\ntorch {torch.__version__}, {torch.get_num_threads()} threads\n")
     print(markdown_table(

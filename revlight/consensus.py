@@ -111,6 +111,15 @@ def colour_jitter(images: Tensor, p: float, gamma: tuple[float, float] = (0.8, 1
 COLOUR_DRAWS = ("frame", "inference")
 
 
+def _final(model: Callable[[Tensor, Tensor], list[Tensor]], image: Tensor,
+           sparse: Tensor) -> Tensor:
+    """The model's last (finest) map: from its ``final_disparity(image, sparse)`` where it
+    has one (MonoResMatch's, which skips resizing the maps only training reads), else
+    ``model(image, sparse)[-1]``."""
+    final = getattr(model, "final_disparity", None)
+    return final(image, sparse) if callable(final) else model(image, sparse)[-1]
+
+
 @dataclass
 class Consensus:
     """The consensus of ``n`` MCN inferences per frame (see the module docstring).
@@ -171,7 +180,8 @@ class Consensus:
         """Mean and population variance of the ``n`` inferences on one frame.
 
         Args:
-            model: the completion network, ``model(image, sparse) -> list`` (finest last).
+            model: the completion network, ``model(image, sparse) -> list`` (finest last;
+                its ``final_disparity(image, sparse)`` gives the last alone where it has one).
             image: 1 x 3 x H x W in [0, 1].
             proxy: 1 x 1 x H x W sparse proxies D', 0 = none.
 
@@ -205,7 +215,8 @@ class Consensus:
                 images = torch.where(fl, images.flip(-1), images)
                 points = torch.where(fl, points.flip(-1), points)
             images, points, size = pad_to_multiple(images, points, self.multiple)
-            out = model(images.contiguous(), points.contiguous())[-1][:, :, :size[0], :size[1]]
+            out = _final(model, images.contiguous(), points.contiguous())
+            out = out[:, :, :size[0], :size[1]]
             out = torch.where(flips.view(k, 1, 1, 1), out.flip(-1), out)
             if self.size is not None:
                 out = resize_output(out.float(), (h, w))

@@ -62,10 +62,13 @@ because each feeds the next finer decoder stage.
 from __future__ import annotations
 
 import functools
+from typing import Any
 
 import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
+
+from revlight import native as native_kernels
 
 #: How many times the input is halved down to the coarsest disparity head (1/64).
 DOWNSAMPLING = 64
@@ -107,7 +110,7 @@ def _upconv(in_channels: int, out_channels: int, kernel: int = 4, stride: int = 
     )
 
 
-def sample_horizontal(features: Tensor, offset: Tensor) -> Tensor:
+def sample_horizontal(features: Tensor, offset: Tensor, native: bool | str = False) -> Tensor:
     """Sample each row of ``features`` at ``x + offset``, linearly, zero outside the row.
 
     Output pixel (y, x) takes the value at horizontal position ``x + offset(y, x)`` of row y,
@@ -117,6 +120,9 @@ def sample_horizontal(features: Tensor, offset: Tensor) -> Tensor:
     Args:
         features: B x C x H x W.
         offset: B x 1 x H x W, in pixels of this width.
+        native: whether channels-last float32 CPU features are sampled by
+            :mod:`revlight.native`'s C kernel where no gradient is needed (inference; the
+            same numbers): "auto", true or false (the torch code here).
 
     Returns:
         B x C x H x W.
@@ -125,6 +131,13 @@ def sample_horizontal(features: Tensor, offset: Tensor) -> Tensor:
     if offset.shape != (batch, 1, height, width):
         raise ValueError(f"offset must be {batch} x 1 x {height} x {width}, got "
                          f"{tuple(offset.shape)}")
+    if (native is not False and features.dtype == offset.dtype == torch.float32
+            and channels > 1 and not features.is_contiguous()
+            and features.is_contiguous(memory_format=torch.channels_last)
+            and not (torch.is_grad_enabled() and (features.requires_grad
+                                                  or offset.requires_grad))
+            and native_kernels.use(native, features, offset)):
+        return native_kernels.warp_channels_last(features, offset)
     columns = torch.arange(width, device=features.device, dtype=features.dtype)
     position = columns + offset
     # Clamping the left neighbour to W - 2 makes x = W - 1 exactly read the last column.
@@ -139,33 +152,38 @@ def sample_horizontal(features: Tensor, offset: Tensor) -> Tensor:
                        torch.zeros((), dtype=features.dtype, device=features.device))
 
 
-def warp_to_left(right_features: Tensor, left_disparity: Tensor) -> Tensor:
+def warp_to_left(right_features: Tensor, left_disparity: Tensor,
+                 native: bool | str = False) -> Tensor:
     """The left view synthesised from right-view features: ``out(x) = right(x - d_L(x))``.
 
     Args:
         right_features: B x C x H x W, right view.
         left_disparity: B x 1 x H x W, left-view disparities in pixels of this width.
+        native: as :func:`sample_horizontal`'s.
 
     Returns:
         B x C x H x W in left-view coordinates.
     """
-    return sample_horizontal(right_features, -left_disparity)
+    return sample_horizontal(right_features, -left_disparity, native)
 
 
-def warp_to_right(left_features: Tensor, right_disparity: Tensor) -> Tensor:
+def warp_to_right(left_features: Tensor, right_disparity: Tensor,
+                  native: bool | str = False) -> Tensor:
     """The right view synthesised from left-view features: ``out(x) = left(x + d_R(x))``.
 
     Args:
         left_features: B x C x H x W, left view.
         right_disparity: B x 1 x H x W, right-view disparities in pixels of this width.
+        native: as :func:`sample_horizontal`'s.
 
     Returns:
         B x C x H x W in right-view coordinates.
     """
-    return sample_horizontal(left_features, right_disparity)
+    return sample_horizontal(left_features, right_disparity, native)
 
 
-def correlation_1d(left: Tensor, right: Tensor, max_displacement: int) -> Tensor:
+def correlation_1d(left: Tensor, right: Tensor, max_displacement: int,
+                   native: bool | str = False) -> Tensor:
     """Horizontal correlation: channel k holds mean_c left(x) * right(x + k - max_displacement).
 
     ``right`` is zero outside the image. One shift at a time, each the product of the two
@@ -178,6 +196,9 @@ def correlation_1d(left: Tensor, right: Tensor, max_displacement: int) -> Tensor
         left: B x C x H x W.
         right: B x C x H x W.
         max_displacement: the largest |shift| in pixels (20 in monoResMatch).
+        native: whether float32 CPU features are correlated, forward and backward, by
+            :mod:`revlight.native`'s C kernels (each row's shifts in one loop, the channels
+            added in the same order): "auto", true or false (the torch code here).
 
     Returns:
         B x (2 * max_displacement + 1) x H x W, shifts from -max_displacement to
@@ -188,6 +209,11 @@ def correlation_1d(left: Tensor, right: Tensor, max_displacement: int) -> Tensor
                          f" and {tuple(right.shape)}")
     if max_displacement < 0:
         raise ValueError(f"max_displacement must be >= 0, got {max_displacement}")
+    if (left.dtype == right.dtype == torch.float32 and left.dim() == 4
+            and native_kernels.use(native, left, right)):
+        last = left.shape[1] > 1 and left.is_contiguous(memory_format=torch.channels_last)
+        return _NativeCorrelation.apply(left.contiguous(), right.contiguous(), max_displacement,
+                                        last and not left.is_contiguous())
     left, right = left.contiguous(), right.contiguous()
     batch, channels, height, width = left.shape
     zero = left.new_zeros(batch, height, width)
@@ -204,6 +230,24 @@ def correlation_1d(left: Tensor, right: Tensor, max_displacement: int) -> Tensor
             product = (left[..., -shift:] * right[..., :overlap]).sum(1)
             planes.append(F.pad(product, (-shift, 0)))
     return torch.stack(planes, 1) / channels
+
+
+class _NativeCorrelation(torch.autograd.Function):
+    """correlation_1d by the C kernels, with their gradient."""
+
+    @staticmethod
+    def forward(ctx: Any, left: Tensor, right: Tensor, max_displacement: int,
+                channels_last: bool) -> Tensor:
+        ctx.save_for_backward(left, right)
+        ctx.max_displacement = max_displacement
+        return native_kernels.correlation(left, right, max_displacement, channels_last)
+
+    @staticmethod
+    def backward(ctx: Any, grad: Tensor) -> tuple[Tensor, Tensor, None, None]:
+        left, right = ctx.saved_tensors
+        grad_left, grad_right = native_kernels.correlation_backward(
+            left, right, grad.to(torch.float32), ctx.max_displacement)
+        return grad_left, grad_right, None, None
 
 
 class StemBlock(nn.Module):
@@ -282,12 +326,17 @@ class Refinement(nn.Module):
 
     Args:
         max_displacement: the correlation's largest |shift| at scale 1 (20 px).
+        width: multiplier of every layer's channels.
+        native: the correlation's and the warps' ``native`` (see :func:`correlation_1d`,
+            :func:`sample_horizontal`).
     """
 
-    def __init__(self, max_displacement: int = 20, width: float = 1.0) -> None:
+    def __init__(self, max_displacement: int = 20, width: float = 1.0,
+                 native: bool | str = "auto") -> None:
         super().__init__()
         c = functools.partial(_channels, width=width)
         self.max_displacement = max_displacement
+        self.native = native_kernels.check_native(native)
         shifts = 2 * max_displacement + 1
         self.r_conv0 = _conv(c(32) + 2 + c(32), c(32), 3)
         self.r_conv1 = _conv(c(32), c(64), 3, 2)
@@ -319,15 +368,15 @@ class Refinement(nn.Module):
             disparities in pixels of scale l.
         """
         disp0, disp1, disp2 = disps[:3]
-        conv1_right = warp_to_right(conv1, disp1[:, 1:2])
-        up_right = warp_to_right(up_conv12, disp0[:, 1:2])
+        conv1_right = warp_to_right(conv1, disp1[:, 1:2], self.native)
+        up_right = warp_to_right(up_conv12, disp0[:, 1:2], self.native)
         # The features taken to the right view and back with the initial disparities
         # differ from the originals where those disparities are wrong or occluded.
-        up_back = warp_to_left(up_right, disp0[:, :1])
+        up_back = warp_to_left(up_right, disp0[:, :1], self.native)
         r_conv0 = self.r_conv0(torch.cat([(up_conv12 - up_back).abs(), disp0, up_conv12], 1))
         r_conv1 = self.r_conv1(r_conv0)
         corr = correlation_1d(self.c_conv1a(conv1), self.c_conv1b(conv1_right),
-                              self.max_displacement)
+                              self.max_displacement, self.native)
         r_conv1_1 = self.r_conv1_1(torch.cat([corr, r_conv1], 1))
         r_conv2_1 = self.r_conv2_1(self.r_conv2(r_conv1_1))
         r_res2 = self.r_res2(torch.cat([r_conv2_1, disp2], 1))
@@ -360,10 +409,15 @@ class MonoResMatch(nn.Module):
             resolution (20 in the original).
         width: multiplier of every layer's channels (1.0: the original network; 0.25 gives
             about 1/16 of the parameters and of the work, for small CPU runs).
+        native: whether the refinement's correlation of float32 CPU features (forward and
+            backward) and its warps in inference run in :mod:`revlight.native`'s C kernels
+            ("auto": where they compile; the same numbers up to float rounding), or the
+            torch code (false).
     """
 
     def __init__(self, in_channels: int = 4, initial_scales: int = 4,
-                 max_displacement: int = 20, width: float = 1.0) -> None:
+                 max_displacement: int = 20, width: float = 1.0,
+                 native: bool | str = "auto") -> None:
         super().__init__()
         if in_channels not in (3, 4, 5):
             raise ValueError(f"in_channels must be 4 (RGB + sparse), 5 (RGB + sparse + "
@@ -381,7 +435,7 @@ class MonoResMatch(nn.Module):
         self.max_displacement = max_displacement
         self.stem = StemBlock(in_channels, width)
         self.estimation = InitialEstimation(width)
-        self.refinement = Refinement(max_displacement, width)
+        self.refinement = Refinement(max_displacement, width, native)
         self.reset_parameters()
 
     def extra_repr(self) -> str:
@@ -410,6 +464,15 @@ class MonoResMatch(nn.Module):
                 got = None if sparse is None else tuple(sparse.shape)
                 raise ValueError(f"sparse must be {batch} x 1 x {height} x {width}, got {got}")
 
+    def _input(self, image: Tensor, sparse: Tensor | None) -> Tensor:
+        """The first layer's input: the image, then the sparse channels in_channels asks for."""
+        x = image
+        if self.in_channels > 3:
+            x = torch.cat([x, sparse.to(image.dtype)], 1)
+        if self.in_channels == 5:
+            x = torch.cat([x, (sparse > 0).to(image.dtype)], 1)
+        return x
+
     def forward_with_right(self, image: Tensor,
                            sparse: Tensor | None) -> tuple[list[Tensor], list[Tensor]]:
         """Left-view outputs (as :meth:`forward`) and the initial right-view disparities.
@@ -429,12 +492,7 @@ class MonoResMatch(nn.Module):
         """
         self._check(image, sparse)
         height, width = image.shape[2:]
-        x = image
-        if self.in_channels > 3:
-            x = torch.cat([x, sparse.to(image.dtype)], 1)
-        if self.in_channels == 5:
-            x = torch.cat([x, (sparse > 0).to(image.dtype)], 1)
-        conv1, conv2, up_conv12 = self.stem(x)
+        conv1, conv2, up_conv12 = self.stem(self._input(image, sparse))
         disps = self.estimation(conv1, conv2, up_conv12)
         refined = self.refinement(conv1, up_conv12, disps)
 
@@ -450,6 +508,14 @@ class MonoResMatch(nn.Module):
         left += [full(refined[level], level) for level in reversed(range(REFINED_SCALES))]
         right = [d[:, 1:] for d in initial]
         return left, right
+
+    def final_disparity(self, image: Tensor, sparse: Tensor | None) -> Tensor:
+        """The network's output alone, ``forward(image, sparse)[-1]`` (the same values),
+        without resizing the maps that only training reads: B x 1 x H x W in pixels."""
+        self._check(image, sparse)
+        conv1, conv2, up_conv12 = self.stem(self._input(image, sparse))
+        disps = self.estimation(conv1, conv2, up_conv12)
+        return self.refinement(conv1, up_conv12, disps)[0]
 
     def forward(self, image: Tensor, sparse: Tensor | None) -> list[Tensor]:
         """Dense left-view disparities from an image and sparse disparities.

@@ -77,6 +77,9 @@ _SIGNATURES = {
                     _I, _I, _P),
     "rl_median3x3_valid": (_P, _I, _I, _I, _I, _P, _P, _P),
     "rl_sgm_scratch": (_I, _I, _I, _P),
+    "rl_correlation": (_P, _P, _I, _I, _I, _I, _I, _I, _I, _P, _P),
+    "rl_warp_last": (_P, _P, _I, _I, _I, _I, _I, _P),
+    "rl_correlation_backward": (_P, _P, _P, _I, _I, _I, _I, _I, _I, _P, _P, _P),
 }
 
 
@@ -742,3 +745,78 @@ def median3x3_valid(disparity: Tensor) -> Tensor:
 
     _by_rows(batch, height, call)
     return out
+
+
+def correlation(left: Tensor, right: Tensor, max_displacement: int,
+                channels_last: bool = False) -> Tensor:
+    """:func:`revlight.completion.monoresmatch.correlation_1d` of float32 features.
+
+    Args:
+        left, right: B x C x H x W float32 (copied channels-first where they are not).
+        max_displacement: the largest |shift|.
+        channels_last: lay the result out channels-last (as a channels-last network's next
+            convolution reads it) rather than channels-first.
+
+    Returns:
+        B x (2 * max_displacement + 1) x H x W float32.
+    """
+    lib = library()
+    left, right = left.contiguous(), right.contiguous()
+    batch, channels, height, width = left.shape
+    shifts = 2 * max_displacement + 1
+    out = torch.empty(batch, shifts, height, width, dtype=torch.float32,
+                      memory_format=torch.channels_last if channels_last else
+                      torch.contiguous_format)
+
+    def call(b: int, y0: int, y1: int) -> None:
+        row = _scratch(shifts * width, np.float32)
+        lib.rl_correlation(_ptr(left[b]), _ptr(right[b]), channels, height, width,
+                           max_displacement, y0, y1, int(channels_last), _ptr(out[b]),
+                           _ptr(row))
+
+    _by_rows(batch, height, call)
+    return out
+
+
+def correlation_backward(left: Tensor, right: Tensor, grad: Tensor,
+                         max_displacement: int) -> tuple[Tensor, Tensor]:
+    """The gradients of :func:`correlation` with respect to ``left`` and ``right``, given
+    the output's ``grad`` (all float32, channels-first)."""
+    lib = library()
+    left, right, grad = left.contiguous(), right.contiguous(), grad.contiguous()
+    batch, channels, height, width = left.shape
+    grad_left, grad_right = torch.empty_like(left), torch.empty_like(right)
+
+    def call(b: int, y0: int, y1: int) -> None:
+        scaled = _scratch(width, np.float32)
+        lib.rl_correlation_backward(_ptr(left[b]), _ptr(right[b]), _ptr(grad[b]), channels,
+                                    height, width, max_displacement, y0, y1,
+                                    _ptr(grad_left[b]), _ptr(grad_right[b]), _ptr(scaled))
+
+    _by_rows(batch, height, call)
+    return grad_left, grad_right
+
+
+def warp_channels_last(features: Tensor, offset: Tensor) -> Tensor:
+    """:func:`revlight.completion.monoresmatch.sample_horizontal` of channels-last float32
+    features (no gradient).
+
+    Args:
+        features: B x C x H x W float32, channels-last.
+        offset: B x 1 x H x W float32.
+
+    Returns:
+        B x C x H x W float32, channels-last.
+    """
+    lib = library()
+    batch, channels, height, width = features.shape
+    values = features.permute(0, 2, 3, 1).contiguous()
+    offset = offset.to(torch.float32).contiguous()
+    out = torch.empty_like(values)
+
+    def call(b: int, y0: int, y1: int) -> None:
+        lib.rl_warp_last(_ptr(values[b]), _ptr(offset[b]), height, width, channels, y0, y1,
+                         _ptr(out[b]))
+
+    _by_rows(batch, height, call)
+    return out.permute(0, 3, 1, 2)

@@ -689,3 +689,98 @@ void rl_sgm_scratch(int H, int W, int N, int64_t *floats)
 {
     *floats = sgm_scratch_floats(H, W, N);
 }
+
+/* monoResMatch's horizontal correlation (revlight.completion.monoresmatch.correlation_1d)
+ * for rows y0..y1-1 of one image: out[k, y, x] = sum_c left[c, y, x] * right[c, y, x + s]
+ * / C with s = k - md, zero where x + s is outside the row. left, right: C x H x W; out:
+ * (2 md + 1) x H x W, or with last H x W x (2 md + 1) (channels-last), through row: a
+ * (2 md + 1) x W buffer. The channels are added in order, then divided by C, as torch's
+ * sum then division. */
+void rl_correlation(const float *left, const float *right, int C, int H, int W, int md,
+                    int y0, int y1, int last, float *out, float *row)
+{
+    const int64_t plane = (int64_t)H * W;
+    const int K = 2 * md + 1;
+    for (int y = y0; y < y1; y++) {
+        for (int k = 0; k < K; k++) {
+            const int s = k - md;
+            const int x0 = s < 0 ? -s : 0, x1 = s > 0 ? W - s : W;
+            float *restrict o = last ? row + (int64_t)k * W : out + k * plane + (int64_t)y * W;
+            for (int x = 0; x < W; x++) o[x] = 0.0f;
+            for (int c = 0; c < C; c++) {
+                const float *restrict l = left + c * plane + (int64_t)y * W;
+                const float *restrict r = right + c * plane + (int64_t)y * W + s;
+                for (int x = x0; x < x1; x++) o[x] += l[x] * r[x];
+            }
+            const float n = (float)C;
+            for (int x = 0; x < W; x++) o[x] = o[x] / n;
+        }
+        if (last) {
+            float *restrict o = out + (int64_t)y * W * K;
+            for (int x = 0; x < W; x++)
+                for (int k = 0; k < K; k++) o[(int64_t)x * K + k] = row[(int64_t)k * W + x];
+        }
+    }
+}
+
+/* The gradients of rl_correlation for rows y0..y1-1: grad_left[c, y, x] = sum_k g[k, y, x]
+ * / C * right[c, y, x + s], grad_right[c, y, x + s] = sum_k g[k, y, x] / C * left[c, y, x],
+ * over the shifts s = k - md that stay inside the row. scaled: a W-float buffer. */
+void rl_correlation_backward(const float *left, const float *right, const float *grad, int C,
+                             int H, int W, int md, int y0, int y1, float *grad_left,
+                             float *grad_right, float *scaled)
+{
+    const int64_t plane = (int64_t)H * W;
+    const float n = (float)C;
+    for (int y = y0; y < y1; y++) {
+        for (int c = 0; c < C; c++) {
+            float *restrict gl = grad_left + c * plane + (int64_t)y * W;
+            float *restrict gr = grad_right + c * plane + (int64_t)y * W;
+            for (int x = 0; x < W; x++) { gl[x] = 0.0f; gr[x] = 0.0f; }
+        }
+        for (int k = 0; k <= 2 * md; k++) {
+            const int s = k - md;
+            const int x0 = s < 0 ? -s : 0, x1 = s > 0 ? W - s : W;
+            if (x1 <= x0) continue;
+            const float *restrict g = grad + k * plane + (int64_t)y * W;
+            float *restrict gs = scaled;
+            for (int x = x0; x < x1; x++) gs[x] = g[x] / n;
+            for (int c = 0; c < C; c++) {
+                const float *restrict l = left + c * plane + (int64_t)y * W;
+                const float *restrict r = right + c * plane + (int64_t)y * W + s;
+                float *restrict gl = grad_left + c * plane + (int64_t)y * W;
+                float *restrict gr = grad_right + c * plane + (int64_t)y * W + s;
+                for (int x = x0; x < x1; x++) gl[x] += gs[x] * r[x];
+                for (int x = x0; x < x1; x++) gr[x] += gs[x] * l[x];
+            }
+        }
+    }
+}
+
+/* monoResMatch's warp (revlight.completion.monoresmatch.sample_horizontal) of channels-last
+ * features for rows y0..y1-1 of one image: out[y, x, :] = f[y, l, :] + w (f[y, l + 1, :] -
+ * f[y, l, :]) at the position p = x + offset[y, x], l = floor(p) clamped to 0..W - 2 (the
+ * last column read exactly at p = W - 1), w = p - l, and 0 where p is outside [0, W - 1]:
+ * torch's float32 operations in its order. features, out: H x W x C; offset: H x W. */
+void rl_warp_last(const float *features, const float *offset, int H, int W, int C, int y0,
+                  int y1, float *out)
+{
+    const int top = W - 2 > 0 ? W - 2 : 0;
+    for (int y = y0; y < y1; y++) {
+        const float *row = features + (int64_t)y * W * C;
+        for (int x = 0; x < W; x++) {
+            const float p = (float)x + offset[(int64_t)y * W + x];
+            float *restrict o = out + ((int64_t)y * W + x) * C;
+            if (!(p >= 0.0f && p <= (float)(W - 1))) {
+                for (int c = 0; c < C; c++) o[c] = 0.0f;
+                continue;
+            }
+            float l = floorf(p);
+            l = l < 0.0f ? 0.0f : l > (float)top ? (float)top : l;
+            const float w = p - l;
+            const int i = (int)l, j = i + 1 < W ? i + 1 : W - 1;
+            const float *restrict a = row + (int64_t)i * C, *restrict b = row + (int64_t)j * C;
+            for (int c = 0; c < C; c++) o[c] = a[c] + w * (b[c] - a[c]);
+        }
+    }
+}

@@ -68,6 +68,20 @@ def test_output_list_and_shapes(model, train):
     model.train()
 
 
+def test_final_disparity_is_the_last_output_and_native_kernels_change_nothing():
+    torch.manual_seed(0)
+    image, sparse = inputs(batch=2)
+    net = MonoResMatch(width=0.25, native=False).eval().to(memory_format=torch.channels_last)
+    with torch.no_grad():
+        expected = net(image, sparse)[-1]
+        assert torch.equal(net.final_disparity(image, sparse), expected)
+        for module in net.modules():
+            if hasattr(module, "native"):
+                module.native = "auto"  # the C correlation and warps, where they compile
+        torch.testing.assert_close(net.final_disparity(image, sparse), expected,
+                                   rtol=1e-5, atol=1e-5)
+
+
 def test_all_initial_scales_and_monocular_variant():
     torch.manual_seed(0)
     image, sparse = inputs(batch=1)

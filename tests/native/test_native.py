@@ -450,3 +450,48 @@ def test_the_pool_threads_start_no_thread_team_of_their_own():
     done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
                           check=True, env={**os.environ, "OMP_NUM_THREADS": "2"})
     assert int(done.stdout.split()[-1]) == 1  # the pool's one thread, nothing more
+
+
+@pytest.mark.parametrize("layout", ["channels-first", "channels-last"])
+@pytest.mark.parametrize("shape,shifts", [((2, 5, 3, 11), 4), ((1, 3, 2, 4), 6)],
+                         ids=["wide", "shifts-beyond-the-width"])
+def test_correlation_equals_the_torch_one_with_its_gradients(shape, shifts, layout):
+    from revlight.completion.monoresmatch import correlation_1d
+
+    g = torch.Generator().manual_seed(shape[-1])
+    fmt = torch.channels_last if layout == "channels-last" else torch.contiguous_format
+    left, right = (torch.randn(shape, generator=g).contiguous(memory_format=fmt)
+                   for _ in range(2))
+    grad = torch.randn(shape[0], 2 * shifts + 1, *shape[2:], generator=g)
+    results = []
+    for native_on in (False, True):
+        a, b = left.clone().requires_grad_(), right.clone().requires_grad_()
+        out = correlation_1d(a, b, shifts, native=native_on)
+        (out * grad).sum().backward()
+        results.append((out, a.grad, b.grad))
+    (expected, *grads), (got, *native_grads) = results
+    torch.testing.assert_close(got, expected, rtol=1e-6, atol=1e-6)
+    assert got.is_contiguous(memory_format=fmt)  # the next convolution reads it as it is
+    for a, b in zip(native_grads, grads):
+        torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-6)
+
+
+def test_warp_equals_the_torch_one_in_inference():
+    from revlight.completion.monoresmatch import sample_horizontal
+
+    g = torch.Generator().manual_seed(4)
+    for width in (1, 2, 9, 33):
+        features = torch.randn(2, 5, 4, width, generator=g).contiguous(
+            memory_format=torch.channels_last)
+        offset = (torch.rand(2, 1, 4, width, generator=g) - 0.5) * 2 * width
+        offset[0, 0, 0, 0] = width - 1  # the last column exactly
+        offset[0, 0, 1] = -torch.arange(width).float()  # column 0 exactly
+        offset[1, 0, 0] = 0.5 - torch.arange(width).float()  # just inside, every pixel
+        expected = sample_horizontal(features, offset, native=False)
+        with torch.no_grad():
+            got = sample_horizontal(features, offset, native=True)
+        assert torch.equal(got, expected), width
+        assert got.is_contiguous(memory_format=torch.channels_last)
+    # where a gradient is wanted the torch code runs (the kernel has no backward)
+    wanted = features.clone().requires_grad_()
+    assert sample_horizontal(wanted, offset, native=True).grad_fn is not None
