@@ -111,9 +111,13 @@ def require(parser: argparse.ArgumentParser, args: argparse.Namespace, *names: s
 
 
 def set_threads(threads: int | None) -> None:
-    """Set torch's intra-op threads and OpenCV's (where it is installed), so that OpenCV's
-    parallel modes (StereoSGBM's MODE_SGBM_3WAY) run on as many threads as revlight (None:
-    leave both at their defaults, one a core)."""
+    """Run as ``python -m revlight`` runs (:func:`revlight.app.process_settings`: denormals
+    flushed, freed memory kept), and set torch's intra-op threads and OpenCV's (where it is
+    installed), so that OpenCV's parallel modes (StereoSGBM's MODE_SGBM_3WAY) run on as many
+    threads as revlight (None: leave both at their defaults, one a core)."""
+    from revlight.app import process_settings
+
+    process_settings()
     if threads:
         import torch
 

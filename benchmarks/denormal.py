@@ -48,8 +48,8 @@ def measure(mode: str, ckpt: str, backbone: str | None, root: str, crop: str, ba
     """
     import torch
 
+    set_threads(threads)  # revlight's process settings, denormals flushed: then the mode
     torch.set_flush_denormal(mode == "flushed")
-    set_threads(threads)
 
     import revlight
     from revlight.backbones.loading import backbone_from_checkpoint, read_checkpoint

@@ -23,18 +23,32 @@ VERSION_BASE = "1.3"
 log = logging.getLogger("revlight")
 
 
-def run(cfg: DictConfig) -> Any:
-    """Run the task the config names (``cfg.task.name``) and return what it returns.
+def process_settings() -> None:
+    """What :func:`run` sets for the whole process before a task, and the benchmarks too.
 
-    Denormal floats (below 1.2e-38 in float32) are flushed to zero on the CPU first: a
-    network whose activations or gradients drift into that range otherwise trains 5 to 14
-    times slower on x86 (measured: ``benchmarks/denormal.py``), for no difference in its
-    results. Threads and forked processes created afterwards (the intra-op pool, loader
-    workers) inherit the mode; freshly spawned interpreters do not.
+    Denormal floats (below 1.2e-38 in float32) are flushed to zero on the CPU: a network
+    whose activations or gradients drift into that range otherwise trains 5 to 14 times
+    slower on x86 (measured: ``benchmarks/denormal.py``), for no difference in its results.
+    Threads and forked processes created afterwards (the intra-op pool, loader workers)
+    inherit the mode; freshly spawned interpreters do not.
+
+    Memory freed by torch is kept for its next tensors (:func:`revlight.native.
+    keep_freed_memory`; ``REVLIGHT_MALLOC=system`` leaves malloc as it is): the MCN's
+    consensus ran about 1.2x faster so (``docs/benchmarks.md``, "Rates"), the same numbers.
     """
     import torch
 
+    from revlight import native
+
     torch.set_flush_denormal(True)  # False where unsupported; nothing else to do then
+    if os.environ.get("REVLIGHT_MALLOC", "keep").lower() != "system":
+        native.keep_freed_memory()
+
+
+def run(cfg: DictConfig) -> Any:
+    """Run the task the config names (``cfg.task.name``) and return what it returns, after
+    :func:`process_settings`."""
+    process_settings()
     tasks = registry("task")
     name = cfg.task.name
     entry = tasks.describe(name)

@@ -79,6 +79,30 @@ def test_a_task_runs_with_denormals_flushed(capsys):
     assert (torch.tensor([1e-30]) * 1e-10).item() == 0.0
 
 
+@pytest.mark.parametrize(("setting", "kept"), [(None, True), ("system", False)])
+def test_a_task_keeps_freed_memory_unless_told_not_to(setting, kept, monkeypatch):
+    from revlight import app, native
+
+    calls = []
+    monkeypatch.setattr(native, "keep_freed_memory", lambda: calls.append(1) or True)
+    if setting is None:
+        monkeypatch.delenv("REVLIGHT_MALLOC", raising=False)
+    else:
+        monkeypatch.setenv("REVLIGHT_MALLOC", setting)
+    app.process_settings()
+    assert bool(calls) == kept
+
+
+def test_keep_freed_memory_takes_with_glibc():
+    import platform
+
+    from revlight import native
+
+    if platform.system() != "Linux" or platform.libc_ver()[0] != "glibc":
+        pytest.skip("not glibc")
+    assert native.keep_freed_memory() is True
+
+
 TINY = ["debug=tiny", "data.limit=1"]  # one frame of 64 x 128 (conf/debug/tiny.yaml)
 
 

@@ -79,6 +79,7 @@ _SIGNATURES = {
     "rl_sgm_scratch": (_I, _I, _I, _P),
     "rl_correlation": (_P, _P, _I, _I, _I, _I, _I, _I, _I, _P, _P),
     "rl_warp_last": (_P, _P, _I, _I, _I, _I, _I, _P),
+    "rl_cat_last": (_I, _P, _P, _I, ctypes.c_int64, ctypes.c_int64, _P),
     "rl_correlation_backward": (_P, _P, _P, _I, _I, _I, _I, _I, _I, _P, _P, _P),
 }
 
@@ -820,3 +821,58 @@ def warp_channels_last(features: Tensor, offset: Tensor) -> Tensor:
 
     _by_rows(batch, height, call)
     return out.permute(0, 3, 1, 2)
+
+
+def cat_channels_last(tensors: list[Tensor]) -> Tensor:
+    """``torch.cat(tensors, 1)`` of channels-last float32 B x C_i x H x W tensors, written
+    pixel by pixel (torch's channels-last concatenation of few channels runs several times
+    slower than the memory allows).
+
+    Returns:
+        B x sum(C_i) x H x W float32, channels-last.
+    """
+    lib = library()
+    values = [t.permute(0, 2, 3, 1).contiguous() for t in tensors]  # no copy if channels-last
+    batch, height, width = values[0].shape[:3]
+    channels = [v.shape[3] for v in values]
+    total = sum(channels)
+    out = torch.empty(batch, height, width, total, dtype=torch.float32)
+    pixels = batch * height * width
+    pointers = (ctypes.c_void_p * len(values))(*[v.data_ptr() for v in values])
+    counts = (ctypes.c_int * len(values))(*channels)
+
+    def job(part: tuple[int, int]) -> None:
+        lib.rl_cat_last(len(values), pointers, counts, total, part[0], part[1], _ptr(out))
+
+    _parallel(job, _split(pixels))
+    return out.permute(0, 3, 1, 2)
+
+
+#: glibc's mallopt parameters (malloc.h).
+_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3
+#: Allocations below this come from the heap, which keeps what is freed (glibc's largest).
+KEEP_BELOW = 32 * 1024 * 1024
+
+
+def keep_freed_memory() -> bool:
+    """Keep the memory torch frees for its next tensors, instead of giving it back to the
+    system and faulting it in again, page by page, for the next tensor of the same size.
+
+    With glibc's malloc, a block above its (growing) mmap threshold is mapped fresh and
+    unmapped when freed, and the heap's top is trimmed back; each new activation of a
+    convolution network then costs its first write of every 4 KiB page (a fault: 35 MB took
+    about 15 ms, as long as copying it). Here blocks up to :data:`KEEP_BELOW` come from the
+    heap, and the heap is not trimmed: the process keeps its peak of such blocks, and reuses
+    them. Larger blocks (a cost volume) are still mapped; :class:`Buffers` keeps those.
+
+    Returns:
+        Whether the setting took (False: not glibc, or it refused).
+    """
+    try:
+        libc = ctypes.CDLL("libc.so.6")
+        mallopt = libc.mallopt
+    except (OSError, AttributeError):
+        return False
+    mallopt.argtypes = (ctypes.c_int, ctypes.c_int)
+    return bool(mallopt(_M_MMAP_THRESHOLD, KEEP_BELOW)) and bool(
+        mallopt(_M_TRIM_THRESHOLD, 2**31 - 1))
