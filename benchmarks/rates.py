@@ -149,6 +149,11 @@ def measure(size: dict, runs: int, layouts: list[str], rounds: int = 1) -> list[
             times.append(time_calls(fn, count)[0])
             print(f"[round {r + 1}: {what}: {gflop:.2f} GFLOP in {times[-1]:.3f} s]",
                   flush=True)
+    if rounds > 1:  # each row's rate over the reference's, round by round
+        print("\nx PSMNet, round by round:")
+        for (what, _, _, _), gflop, times in zip(jobs[1:], flops[1:], seconds[1:]):
+            ratios = [(gflop / t) / (flops[0] / ref) for t, ref in zip(times, seconds[0])]
+            print(f"- {what}: " + ", ".join(f"{r:.2f}" for r in ratios))
     return [(what, shape, gflop, statistics.median(times))
             for (what, shape, _, _), gflop, times in zip(jobs, flops, seconds)]
 
