@@ -33,8 +33,9 @@ def process_settings() -> None:
     inherit the mode; freshly spawned interpreters do not.
 
     Memory freed by torch is kept for its next tensors (:func:`revlight.native.
-    keep_freed_memory`; ``REVLIGHT_MALLOC=system`` leaves malloc as it is): the MCN's
-    consensus ran about 1.2x faster so (``docs/benchmarks.md``, "Rates"), the same numbers.
+    keep_freed_memory`; ``REVLIGHT_MALLOC=system`` leaves malloc as it is): the same
+    numbers, without a page fault for every page of each new activation
+    (``docs/benchmarks.md``, "Rates").
     """
     import torch
 

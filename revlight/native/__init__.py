@@ -79,7 +79,6 @@ _SIGNATURES = {
     "rl_sgm_scratch": (_I, _I, _I, _P),
     "rl_correlation": (_P, _P, _I, _I, _I, _I, _I, _I, _I, _P, _P),
     "rl_warp_last": (_P, _P, _I, _I, _I, _I, _I, _P),
-    "rl_cat_last": (_I, _P, _P, _I, ctypes.c_int64, ctypes.c_int64, _P),
     "rl_correlation_backward": (_P, _P, _P, _I, _I, _I, _I, _I, _I, _P, _P, _P),
 }
 
@@ -272,9 +271,9 @@ def _storage_users(tensor: Tensor) -> tuple[int, int] | None:
 class Buffers:
     """Large results (cost volumes) written into memory kept from earlier calls.
 
-    A fresh 360 MB volume (KITTI's size, 193 candidates) costs about 150 ms of page faults
-    before a byte of it is written, twice what BM's kernel takes to fill it; a kept one
-    costs nothing. :meth:`empty` hands out a new tensor on the storage of a kept buffer of
+    A fresh 360 MB volume (KITTI's size, 193 candidates) costs a page fault for each of its
+    4 KiB pages at its first write, longer than BM's kernel takes to fill it
+    (``docs/benchmarks.md``); a kept one costs nothing. :meth:`empty` hands out a new tensor on the storage of a kept buffer of
     that shape and dtype that nothing else references any more (no tensor, view, numpy
     array or storage object made from an earlier result is alive), or a fresh one that it
     keeps, at most ``keep`` of them (two: a caller that holds the last result while asking
@@ -823,31 +822,6 @@ def warp_channels_last(features: Tensor, offset: Tensor) -> Tensor:
     return out.permute(0, 3, 1, 2)
 
 
-def cat_channels_last(tensors: list[Tensor]) -> Tensor:
-    """``torch.cat(tensors, 1)`` of channels-last float32 B x C_i x H x W tensors, written
-    pixel by pixel (torch's channels-last concatenation of few channels runs several times
-    slower than the memory allows).
-
-    Returns:
-        B x sum(C_i) x H x W float32, channels-last.
-    """
-    lib = library()
-    values = [t.permute(0, 2, 3, 1).contiguous() for t in tensors]  # no copy if channels-last
-    batch, height, width = values[0].shape[:3]
-    channels = [v.shape[3] for v in values]
-    total = sum(channels)
-    out = torch.empty(batch, height, width, total, dtype=torch.float32)
-    pixels = batch * height * width
-    pointers = (ctypes.c_void_p * len(values))(*[v.data_ptr() for v in values])
-    counts = (ctypes.c_int * len(values))(*channels)
-
-    def job(part: tuple[int, int]) -> None:
-        lib.rl_cat_last(len(values), pointers, counts, total, part[0], part[1], _ptr(out))
-
-    _parallel(job, _split(pixels))
-    return out.permute(0, 3, 1, 2)
-
-
 #: glibc's mallopt parameters (malloc.h).
 _M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3
 #: Allocations below this come from the heap, which keeps what is freed (glibc's largest).
@@ -860,8 +834,9 @@ def keep_freed_memory() -> bool:
 
     With glibc's malloc, a block above its (growing) mmap threshold is mapped fresh and
     unmapped when freed, and the heap's top is trimmed back; each new activation of a
-    convolution network then costs its first write of every 4 KiB page (a fault: 35 MB took
-    about 15 ms, as long as copying it). Here blocks up to :data:`KEEP_BELOW` come from the
+    convolution network then costs a fault at the first write of each of its 4 KiB pages
+    (``benchmarks/mcn_parts.py`` times a concatenation in both kinds of memory). Here
+    blocks up to :data:`KEEP_BELOW` come from the
     heap, and the heap is not trimmed: the process keeps its peak of such blocks, and reuses
     them. Larger blocks (a cost volume) are still mapped; :class:`Buffers` keeps those.
 

@@ -784,24 +784,3 @@ void rl_warp_last(const float *features, const float *offset, int H, int W, int 
         }
     }
 }
-
-/* Concatenation along the channels of n channels-last tensors of one image, for pixels
- * p0..p1-1: out[p, offset_i + c] = input_i[p, c]. inputs: n pointers, channels: their channel
- * counts; out holds total = sum channels per pixel. */
-void rl_cat_last(int n, const float *const *inputs, const int *channels, int total,
-                 int64_t p0, int64_t p1, float *out)
-{
-    int offset = 0;
-    for (int i = 0; i < n; i++) {
-        const int c = channels[i];
-        const float *restrict in = inputs[i];
-        float *restrict o = out + offset;
-        if (c == 1) {
-            for (int64_t p = p0; p < p1; p++) o[p * total] = in[p];
-        } else {
-            for (int64_t p = p0; p < p1; p++)
-                for (int k = 0; k < c; k++) o[p * total + k] = in[p * c + k];
-        }
-        offset += c;
-    }
-}
