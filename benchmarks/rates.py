@@ -4,7 +4,8 @@ training step in the same run: how close to what this CPU does the MCN's parts r
 FLOPs are counted with ``torch.utils.flop_counter`` (convolutions and matrix products, forward
 and backward), once per row; seconds are the mean of ``--runs`` timed calls after one
 warm-up, measured ``--rounds`` times with every row in turn (the median is printed: the
-machine's speed drifts by 10-30% over minutes, and in turn each row meets the same drift). Rows, at the main job's sizes (the synthetic data, ``data=synth``):
+machine's speed drifts by 10-30% over minutes, and in turn each row meets the same drift).
+Rows, at the main job's sizes (the synthetic data, ``data=synth``):
 
 - ``PSMNet train step`` (the reference): B = 2, the stereo crop 64 x 192, max disparity 64,
   the sum of its outputs' mean absolute values as the loss, Adam;

@@ -273,12 +273,12 @@ class Buffers:
 
     A fresh 360 MB volume (KITTI's size, 193 candidates) costs a page fault for each of its
     4 KiB pages at its first write, longer than BM's kernel takes to fill it
-    (``docs/benchmarks.md``); a kept one costs nothing. :meth:`empty` hands out a new tensor on the storage of a kept buffer of
-    that shape and dtype that nothing else references any more (no tensor, view, numpy
-    array or storage object made from an earlier result is alive), or a fresh one that it
-    keeps, at most ``keep`` of them (two: a caller that holds the last result while asking
-    for the next one alternates between two buffers). A result is thus never written while
-    anything can read it. Where torch cannot count the users of a storage, every call gets
+    (``docs/benchmarks.md``); a kept one costs nothing. :meth:`empty` hands out a new
+    tensor on the storage of a kept buffer of that shape and dtype that nothing else
+    references any more (no tensor, view, numpy array or storage object made from an
+    earlier result is alive), or a fresh one that it keeps, at most ``keep`` of them (two:
+    a caller that holds the last result while asking for the next one alternates between
+    two buffers). A result is thus never written while anything can read it. Where torch cannot count the users of a storage, every call gets
     fresh memory. Copies and pickles of the owner start with none kept.
     """
 
@@ -300,9 +300,9 @@ class Buffers:
         alone = _storage_users(fresh)
         if alone is None:
             return fresh
-        # Free the kept buffers of other shapes first, then the oldest.
-        self._kept = [k for k in self._kept if tuple(k[0].shape) == shape
-                      and k[0].dtype == dtype][-(self.keep - 1):] if self.keep > 1 else []
+        # Drop the kept buffers of other shapes, then the oldest, to make room for this one.
+        self._kept = [k for k in self._kept if tuple(k[0].shape) == shape and k[0].dtype == dtype]
+        del self._kept[:max(0, len(self._kept) - self.keep + 1)]
         self._kept.append((fresh, alone))
         return fresh.view(shape)
 
