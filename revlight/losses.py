@@ -15,6 +15,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor
 
+from revlight import native as native_kernels
 from revlight.registry import Contract
 
 #: The contract of the ``loss`` kind, checked on every loss the registry builds.
@@ -41,8 +42,33 @@ def _zero(pred: Tensor) -> Tensor:
 BERHU_MAX = ("all", "valid")
 
 
+class _NativeLoss(torch.autograd.Function):
+    """A loss of one map computed with its gradient by a :mod:`revlight.native` kernel
+    (``kernel(pred, *rest) -> (value, grad, ...)``), the gradient kept for backward."""
+
+    @staticmethod
+    def forward(ctx: Any, kernel: Any, pred: Tensor, *rest: Any) -> Tensor:
+        value, grad = kernel(pred, *rest)[:2]
+        ctx.save_for_backward(grad)
+        return value
+
+    @staticmethod
+    def backward(ctx: Any, upstream: Tensor) -> tuple[Tensor | None, ...]:
+        (grad,) = ctx.saved_tensors
+        return (None, upstream * grad, *([None] * (len(ctx.needs_input_grad) - 2)))
+
+
+def _native_map(native: bool | str, pred: Tensor, *others: Tensor) -> bool:
+    """Whether a float32 CPU map that needs a gradient, and its images or targets that need
+    none, go to a native loss kernel."""
+    return (native is not False and torch.is_grad_enabled() and pred.requires_grad
+            and pred.dim() == 4 and pred.shape[1] == 1
+            and all(o.dtype == torch.float32 and not o.requires_grad for o in others)
+            and pred.dtype == torch.float32 and native_kernels.use(native, pred, *others))
+
+
 def berhu(pred: Tensor, target: Tensor, valid: Tensor | None = None, c_ratio: float = 0.2,
-          c_over: str = "valid") -> Tensor:
+          c_over: str = "valid", native: bool | str = "auto") -> Tensor:
     """The reverse Huber loss over valid pixels, with ``c = c_ratio * max |error|`` over the batch.
 
     ``|e|`` where ``|e| <= c``, ``(e^2 + c^2) / (2c)`` beyond (Laina et al. 2016; the MCN proxy
@@ -55,11 +81,19 @@ def berhu(pred: Tensor, target: Tensor, valid: Tensor | None = None, c_ratio: fl
             whole batch, a pixel without a target counting as a target of 0 (its error is
             ``|pred|``), as the authors' code computes it (its proxies are 0 there).
 
+        native: whether a float32 CPU prediction that needs a gradient (without ``valid``)
+            is computed, with its gradient, by :mod:`revlight.native`'s kernel in one pass
+            ("auto": where it compiles; the same numbers up to float rounding), or by the
+            torch code here (false).
+
     Returns:
         Scalar: the mean over valid pixels, 0 when there are none.
     """
     if c_over not in BERHU_MAX:
         raise ValueError(f"c_over must be one of {', '.join(BERHU_MAX)}, got {c_over!r}")
+    if (valid is None and target.shape == pred.shape and _native_map(native, pred, target)):
+        return _NativeLoss.apply(native_kernels.berhu, pred, target.detach(), c_ratio,
+                                 c_over == "all")
     valid = _valid(target) if valid is None else valid & _valid(target)
     if not bool(valid.any()):
         return _zero(pred)
@@ -193,8 +227,25 @@ def reconstruction_error(target: Tensor, reconstructed: Tensor, alpha: float = 0
     return (alpha * dssim + (1 - alpha) * l1).mean(1, keepdim=True)
 
 
+class _NativePhotometric(torch.autograd.Function):
+    """:func:`photometric` by :mod:`revlight.native`'s kernels: the loss and its gradient
+    with respect to the disparity in one call, the gradient kept for backward."""
+
+    @staticmethod
+    def forward(ctx: Any, target: Tensor, source: Tensor, disparity: Tensor, sign: Tensor,
+                alpha: float) -> Tensor:
+        value, grad = native_kernels.photometric(target, source, disparity, sign, alpha)
+        ctx.save_for_backward(grad)
+        return value
+
+    @staticmethod
+    def backward(ctx: Any, upstream: Tensor) -> tuple[None, None, Tensor, None, None]:
+        (grad,) = ctx.saved_tensors
+        return None, None, upstream * grad, None, None
+
+
 def photometric(target: Tensor, source: Tensor, disparity: Tensor, sign: Tensor | float = -1.0,
-                alpha: float = 0.85) -> Tensor:
+                alpha: float = 0.85, native: bool | str = "auto") -> Tensor:
     """Mean reconstruction error of ``target`` from ``source`` warped by ``disparity``.
 
     Args:
@@ -202,7 +253,22 @@ def photometric(target: Tensor, source: Tensor, disparity: Tensor, sign: Tensor 
         disparity: B x 1 x H x W, the target view's disparity.
         sign: -1 to sample the source at x - d (left target, right source), +1 for x + d; a
             B-tensor gives one sign per sample (mirrored pairs swap the direction).
+        native: whether float32 CPU inputs whose images need no gradient (a training loss)
+            are computed, with the disparity's gradient, by :mod:`revlight.native`'s kernels
+            in three passes ("auto": where they compile; the same numbers up to float
+            rounding), or by the torch code here (false).
     """
+    if (native is not False and torch.is_grad_enabled() and disparity.requires_grad
+            and not (target.requires_grad or source.requires_grad)
+            and target.dtype == source.dtype == disparity.dtype == torch.float32
+            and target.dim() == 4 and target.shape == source.shape
+            and disparity.shape == (target.shape[0], 1, *target.shape[2:])
+            and min(target.shape[2:]) >= 2
+            and native_kernels.use(native, target, source, disparity)):
+        signs = (sign.to(disparity).reshape(-1).expand(target.shape[0])
+                 if isinstance(sign, Tensor) else disparity.new_full((target.shape[0],),
+                                                                     float(sign)))
+        return _NativePhotometric.apply(target, source, disparity, signs.detach(), alpha)
     if isinstance(sign, Tensor):
         shift = sign.to(disparity).view(-1, 1, 1, 1) * disparity
     else:
@@ -225,23 +291,52 @@ def edge_aware_smoothness(disparity: Tensor, image: Tensor) -> Tensor:
     return (dx_d * torch.exp(-dx_i)).mean() + (dy_d * torch.exp(-dy_i)).mean()
 
 
-def edge_aware_smoothness_raw(disparity: Tensor, image: Tensor) -> Tensor:
+def edge_aware_smoothness_raw(disparity: Tensor, image: Tensor,
+                              native: bool | str = "auto") -> Tensor:
     """The authors' MCN smoothness: ``mean |dx d * exp(-|dx I|) + dy d * exp(-|dy I|)|``.
 
     On the disparities in pixels as they are (no normalisation), with monodepth's gradients
     ``d(x) - d(x + 1)`` (0 in the last column and row) and image gradients averaged over
     channels; the two weighted gradients are added before the absolute value, as the code
-    does.
+    does. ``native``: as :func:`berhu`'s (for a B x 1 x H x W float32 disparity that needs a
+    gradient and an image that needs none).
     """
-    def gx(t: Tensor) -> Tensor:
-        return F.pad(t[..., :, :-1] - t[..., :, 1:], (0, 1))
+    if (image.dim() == 4 and image.shape[0] == disparity.shape[0]
+            and image.shape[2:] == disparity.shape[2:] and _native_map(native, disparity, image)):
+        return _NativeLoss.apply(native_kernels.smoothness_raw, disparity,
+                                 _smoothness_weights(image))
+    wx, wy = _smoothness_weights(image)
+    return (_gx(disparity) * wx + _gy(disparity) * wy).abs().mean()
 
-    def gy(t: Tensor) -> Tensor:
-        return F.pad(t[..., :-1, :] - t[..., 1:, :], (0, 0, 0, 1))
 
-    wx = torch.exp(-gx(image).abs().mean(1, keepdim=True))
-    wy = torch.exp(-gy(image).abs().mean(1, keepdim=True))
-    return (gx(disparity) * wx + gy(disparity) * wy).abs().mean()
+def _gx(t: Tensor) -> Tensor:
+    return F.pad(t[..., :, :-1] - t[..., :, 1:], (0, 1))
+
+
+def _gy(t: Tensor) -> Tensor:
+    return F.pad(t[..., :-1, :] - t[..., 1:, :], (0, 0, 0, 1))
+
+
+#: The last image whose smoothness weights were computed: (image, its version, weights).
+#: The image is held, so that no other tensor takes its memory while it is remembered.
+_last_weights: list[tuple[Tensor, int, tuple[Tensor, Tensor]]] = []
+
+
+def _smoothness_weights(image: Tensor) -> tuple[Tensor, Tensor]:
+    """``exp(-mean_c |gx(image)|)`` and the same of gy, B x 1 x H x W; those of an image that
+    needs no gradient are remembered for the next call (a training step's maps share their
+    image)."""
+    if image.requires_grad and torch.is_grad_enabled():
+        return (torch.exp(-_gx(image).abs().mean(1, keepdim=True)),
+                torch.exp(-_gy(image).abs().mean(1, keepdim=True)))
+    last = _last_weights[0] if _last_weights else None
+    if last is not None and last[0] is image and last[1] == image._version:
+        return last[2]
+    with torch.no_grad():
+        weights = (torch.exp(-_gx(image).abs().mean(1, keepdim=True)),
+                   torch.exp(-_gy(image).abs().mean(1, keepdim=True)))
+    _last_weights[:] = [(image, image._version, weights)]
+    return weights
 
 
 class ProxyLoss:

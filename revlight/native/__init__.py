@@ -80,6 +80,11 @@ _SIGNATURES = {
     "rl_correlation": (_P, _P, _I, _I, _I, _I, _I, _I, _I, _P, _P),
     "rl_warp_last": (_P, _P, _I, _I, _I, _I, _I, _P),
     "rl_correlation_backward": (_P, _P, _P, _I, _I, _I, _I, _I, _I, _P, _P, _P),
+    "rl_photo_sample": (_P, _P, _P, _I, _I, _I, _I, _I, _P, _P),
+    "rl_photo_ssim": (_P, _P, _I, _I, _I, _F, _F, _I, _I, _P, _P, _P),
+    "rl_photo_grad": (_P, _P, _P, _P, _I, _I, _I, _F, _F, _I, _I, _P, _P),
+    "rl_berhu": (_P, _P, ctypes.c_int64, _F, _I, _P, _P, _P),
+    "rl_smoothness_raw": (_P, _P, _P, _I, _I, _I, _P, _P, _P),
 }
 
 
@@ -820,6 +825,88 @@ def warp_channels_last(features: Tensor, offset: Tensor) -> Tensor:
 
     _by_rows(batch, height, call)
     return out.permute(0, 3, 1, 2)
+
+
+def photometric(target: Tensor, source: Tensor, disparity: Tensor, sign: Tensor,
+                alpha: float) -> tuple[Tensor, Tensor]:
+    """:func:`revlight.losses.photometric` of float32 images and its gradient with respect
+    to the disparity.
+
+    Args:
+        target, source: B x C x H x W float32 images, H and W at least 2.
+        disparity: B x 1 x H x W float32.
+        sign: B float32 signs: the source is sampled at x + sign * disparity.
+        alpha: the SSIM term's weight.
+
+    Returns:
+        The loss (a float32 scalar) and its gradient, B x 1 x H x W.
+    """
+    lib = library()
+    target, source = target.contiguous(), source.contiguous()
+    disparity, sign = disparity.contiguous(), sign.to(torch.float32).contiguous()
+    batch, channels, height, width = target.shape
+    rows = batch * height
+    recon, slope = torch.empty_like(source), torch.empty_like(source)
+    g = torch.empty(batch, channels, 3, height, width, dtype=torch.float32)
+    sums = np.zeros(rows, dtype=np.float64)
+    grad = torch.empty_like(disparity)
+    scale = 1.0 / (batch * channels * height * width)
+    parts = _split(rows)
+    _parallel(lambda part: lib.rl_photo_sample(_ptr(source), _ptr(disparity), _ptr(sign),
+                                               channels, height, width, *part, _ptr(recon),
+                                               _ptr(slope)), parts)
+
+    def statistics(part: tuple[int, int]) -> None:
+        rows = _scratch(5 * (width + 2) + width, np.float32)  # held here while the kernel writes it
+        lib.rl_photo_ssim(_ptr(target), _ptr(recon), channels, height, width, alpha, scale,
+                          *part, _ptr(g), sums.ctypes.data + sums.itemsize * part[0],
+                          _ptr(rows))
+
+    def gradient(part: tuple[int, int]) -> None:
+        rows = _scratch(3 * (width + 2), np.float32)
+        lib.rl_photo_grad(_ptr(target), _ptr(recon), _ptr(slope), _ptr(g), channels, height,
+                          width, alpha, scale, *part, _ptr(grad), _ptr(rows))
+
+    _parallel(statistics, parts)
+    _parallel(gradient, parts)
+    return torch.tensor(sums.sum() * scale, dtype=torch.float32), grad
+
+
+def berhu(pred: Tensor, target: Tensor, c_ratio: float, over_all: bool
+          ) -> tuple[Tensor, Tensor, int]:
+    """:func:`revlight.losses.berhu` of float32 maps (``c_over="all"`` where ``over_all``)
+    and its gradient with respect to ``pred``, in one thread (a map of a training batch is
+    too small to split).
+
+    Returns:
+        The loss (a float32 scalar), its gradient (``pred``'s shape) and the number of valid
+        pixels (the loss is 0 where there are none).
+    """
+    lib = library()
+    pred, target = pred.contiguous(), target.contiguous()
+    grad = torch.empty_like(pred)
+    out = np.zeros(2, dtype=np.float64)
+    terms = _scratch(pred.numel(), np.float32)
+    lib.rl_berhu(_ptr(pred), _ptr(target), pred.numel(), c_ratio, int(over_all), _ptr(grad),
+                 out.ctypes.data, _ptr(terms))
+    return torch.tensor(out[0], dtype=torch.float32), grad, int(out[1])
+
+
+def smoothness_raw(disparity: Tensor, weights: tuple[Tensor, Tensor]) -> tuple[Tensor, Tensor]:
+    """:func:`revlight.losses.edge_aware_smoothness_raw` of a float32 B x 1 x H x W
+    disparity, given its image's weights (``revlight.losses.smoothness_weights``: two
+    B x 1 x H x W float32 maps), and its gradient with respect to the disparity, in one
+    thread."""
+    lib = library()
+    disparity = disparity.contiguous()
+    wx, wy = (w.contiguous() for w in weights)
+    batch, _, height, width = disparity.shape
+    grad = torch.empty_like(disparity)
+    out = np.zeros(1, dtype=np.float64)
+    scratch = _scratch(3 * width, np.float32)
+    lib.rl_smoothness_raw(_ptr(disparity), _ptr(wx), _ptr(wy), batch, height, width,
+                          _ptr(grad), out.ctypes.data, _ptr(scratch))
+    return torch.tensor(out[0], dtype=torch.float32), grad
 
 
 #: glibc's mallopt parameters (malloc.h).

@@ -784,3 +784,281 @@ void rl_warp_last(const float *features, const float *offset, int H, int W, int 
         }
     }
 }
+
+/* The reconstruction loss of revlight.losses.photometric, forward and backward with respect
+ * to the disparity, in three passes over global rows r = b * H + y, r0..r1-1 (each pass needs
+ * the previous one's rows around its own, so the caller waits for a pass before the next).
+ * Images are B x C x H x W, maps B x H x W, row-major; sign holds one float per image.
+ *
+ * Pass 1: recon[b, c, y, x] = src[b, c, y, .] sampled linearly at p = x + sign[b] d(y, x),
+ * 0 outside the row (grid_sample's bilinear sampling with zero padding at align_corners,
+ * whose rows fall on pixel rows exactly), and slope = sign[b] (src(x0 + 1) - src(x0)), the
+ * derivative of recon with respect to d. */
+static void sample_row(const float *restrict in, const float *restrict d, float s, int W,
+                       float *restrict out, float *restrict q)
+{
+    const float lo = -2.0f, hi = (float)W + 1.0f;
+    for (int x = 0; x < W; x++) {
+        /* beyond one pixel outside the row both taps are outside and give the same 0;
+         * clamped there, the position converts to an integer without overflow (floorf does
+         * not vectorise) */
+        float p = (float)x + s * d[x];
+        p = p < lo ? lo : p;
+        p = p > hi ? hi : p;
+        const int whole = (int)p;
+        const int i0 = (float)whole > p ? whole - 1 : whole;
+        const float t = p - (float)i0;
+        /* the taps clamped into the row (read always, so that the loop vectorises with
+         * gathers), zeroed where they are outside it */
+        const int j0 = i0 < 0 ? 0 : i0 > W - 1 ? W - 1 : i0;
+        const int j1 = i0 + 1 < 0 ? 0 : i0 + 1 > W - 1 ? W - 1 : i0 + 1;
+        const float v0 = in[j0] * (float)(i0 == j0), v1 = in[j1] * (float)(i0 + 1 == j1);
+        out[x] = v0 * (1.0f - t) + v1 * t;
+        q[x] = s * (v1 - v0);
+    }
+}
+
+void rl_photo_sample(const float *src, const float *disp, const float *sign, int C, int H,
+                     int W, int r0, int r1, float *recon, float *slope)
+{
+    const int64_t plane = (int64_t)H * W;
+    for (int r = r0; r < r1; r++) {
+        const int b = r / H, y = r % H;
+        for (int c = 0; c < C; c++) {
+            const int64_t row = ((int64_t)b * C + c) * plane + (int64_t)y * W;
+            sample_row(src + row, disp + (int64_t)r * W, sign[b], W, recon + row, slope + row);
+        }
+    }
+}
+
+static inline int reflect_index(int i, int n)
+{
+    return i < 0 ? -i : i >= n ? 2 * n - 2 - i : i;
+}
+
+/* The column sums over three rows of the five SSIM statistics (x, y, x^2, y^2, xy), into
+ * five rows of P = W + 2 floats, reflection padded by one column. */
+static void ssim_columns(const float *restrict ta, const float *restrict tb,
+                         const float *restrict tc, const float *restrict ra,
+                         const float *restrict rb, const float *restrict rc, int W,
+                         float *restrict buf)
+{
+    const int P = W + 2;
+    for (int x = 0; x < W; x++) buf[x + 1] = ta[x] + tb[x] + tc[x];
+    for (int x = 0; x < W; x++) buf[P + x + 1] = ra[x] + rb[x] + rc[x];
+    for (int x = 0; x < W; x++) buf[2 * P + x + 1] = ta[x] * ta[x] + tb[x] * tb[x] + tc[x] * tc[x];
+    for (int x = 0; x < W; x++) buf[3 * P + x + 1] = ra[x] * ra[x] + rb[x] * rb[x] + rc[x] * rc[x];
+    for (int x = 0; x < W; x++) buf[4 * P + x + 1] = ta[x] * ra[x] + tb[x] * rb[x] + tc[x] * rc[x];
+    for (int k = 0; k < 5; k++) {
+        buf[k * P] = buf[k * P + 2];
+        buf[k * P + W + 1] = buf[k * P + W - 1];
+    }
+}
+
+/* One row of SSIM from ssim_columns' sums: the loss terms and the three gradients. */
+static void ssim_row(const float *restrict v, const float *restrict t, const float *restrict y,
+                     int W, float alpha, float gv, float *restrict gm, float *restrict gyy,
+                     float *restrict gxy, float *restrict terms)
+{
+    const float c1 = 0.01f * 0.01f, c2 = 0.03f * 0.03f, ninth = 1.0f / 9.0f;
+    const int P = W + 2;
+    const float *restrict vx = v, *restrict vy = v + P, *restrict vxx = v + 2 * P;
+    const float *restrict vyy = v + 3 * P, *restrict vxy = v + 4 * P;
+    for (int x = 0; x < W; x++) {
+        const float mu_x = (vx[x] + vx[x + 1] + vx[x + 2]) * ninth;
+        const float mu_y = (vy[x] + vy[x + 1] + vy[x + 2]) * ninth;
+        const float exx = (vxx[x] + vxx[x + 1] + vxx[x + 2]) * ninth;
+        const float eyy = (vyy[x] + vyy[x + 1] + vyy[x + 2]) * ninth;
+        const float exy = (vxy[x] + vxy[x + 1] + vxy[x + 2]) * ninth;
+        const float mxy = mu_x * mu_y, mx2 = mu_x * mu_x, my2 = mu_y * mu_y;
+        const float a1 = 2 * mxy + c1, a2 = 2 * (exy - mxy) + c2;
+        const float b1 = mx2 + my2 + c1, b2 = (exx - mx2) + (eyy - my2) + c2;
+        const float den = b1 * b2;
+        const float value = (a1 * a2) / den;
+        const float clamped = value < -1.0f ? -1.0f : value > 1.0f ? 1.0f : value;
+        terms[x] = alpha * (1.0f - clamped) * 0.5f + (1.0f - alpha) * fabsf(t[x] - y[x]);
+        const float up = (value >= -1.0f && value <= 1.0f) ? gv : 0.0f;
+        gm[x] = up * (2 * mu_x * (a2 - a1) / den - 2 * mu_y * value * (1 / b1 - 1 / b2));
+        gyy[x] = -up * value / b2;
+        gxy[x] = up * 2 * a1 / den;
+    }
+}
+
+/* Pass 2: per pixel and channel, SSIM over the 3 x 3 window of the reflection-padded target
+ * (tgt) and reconstruction, the loss term alpha (1 - SSIM) / 2 + (1 - alpha) |tgt - recon|
+ * summed per row into sums[r - r0] (double), and the gradient of alpha (1 - SSIM) / 2 with
+ * respect to the window means mu_y, E[y^2], E[xy], times scale, into g (3 planes a channel:
+ * B x C x 3 x H x W). buf: 5 (W + 2) + W floats. */
+void rl_photo_ssim(const float *tgt, const float *recon, int C, int H, int W, float alpha,
+                   float scale, int r0, int r1, float *g, double *sums, float *buf)
+{
+    const int64_t plane = (int64_t)H * W;
+    const float gv = -0.5f * alpha * scale;
+    float *terms = buf + 5 * (W + 2);
+    for (int r = r0; r < r1; r++) {
+        const int b = r / H, y = r % H;
+        const int64_t above = (int64_t)reflect_index(y - 1, H) * W, row = (int64_t)y * W;
+        const int64_t below = (int64_t)reflect_index(y + 1, H) * W;
+        double total = 0.0;
+        for (int c = 0; c < C; c++) {
+            const float *t = tgt + ((int64_t)b * C + c) * plane;
+            const float *v = recon + ((int64_t)b * C + c) * plane;
+            ssim_columns(t + above, t + row, t + below, v + above, v + row, v + below, W, buf);
+            float *gm = g + ((int64_t)b * C + c) * 3 * plane + row;
+            ssim_row(buf, t + row, v + row, W, alpha, gv, gm, gm + plane, gm + 2 * plane, terms);
+            float row_total = 0.0f;  /* apart, so that ssim_row's loop vectorises */
+            for (int x = 0; x < W; x++) row_total += terms[x];
+            total += row_total;
+        }
+        sums[r - r0] = total;
+    }
+}
+
+/* Pass 3: grad[b, y, x] = sum_c slope (d loss / d recon): the adjoint of pass 2's window
+ * means (each output's three gradients spread over its reflection-padded 3 x 3 window and
+ * folded back onto the pixels the padding copied) plus (1 - alpha) sign(recon - tgt) scale.
+ * buf: 3 (W + 2) floats. */
+void rl_photo_grad(const float *tgt, const float *recon, const float *slope, const float *g,
+                   int C, int H, int W, float alpha, float scale, int r0, int r1, float *grad,
+                   float *buf)
+{
+    const int64_t plane = (int64_t)H * W;
+    const float ninth = 1.0f / 9.0f, l1 = (1.0f - alpha) * scale;
+    const int P = W + 2;
+    for (int r = r0; r < r1; r++) {
+        const int b = r / H, y = r % H;
+        float *restrict out = grad + (int64_t)r * W;
+        for (int x = 0; x < W; x++) out[x] = 0.0f;
+        for (int c = 0; c < C; c++) {
+            const int64_t base = ((int64_t)b * C + c) * plane;
+            const float *gk = g + ((int64_t)b * C + c) * 3 * plane;
+            for (int k = 0; k < 3; k++) {
+                const float *restrict p = gk + k * plane;
+                float *restrict v = buf + k * P + 1;
+                const float *restrict mid = p + (int64_t)y * W;
+                for (int x = 0; x < W; x++) v[x] = mid[x];
+                if (y > 0) {
+                    const float *restrict up = p + (int64_t)(y - 1) * W;
+                    for (int x = 0; x < W; x++) v[x] += up[x];
+                }
+                if (y + 1 < H) {
+                    const float *restrict down = p + (int64_t)(y + 1) * W;
+                    for (int x = 0; x < W; x++) v[x] += down[x];
+                }
+                if (y == 1) for (int x = 0; x < W; x++) v[x] += p[x];
+                if (y == H - 2) {
+                    const float *restrict last = p + (int64_t)(H - 1) * W;
+                    for (int x = 0; x < W; x++) v[x] += last[x];
+                }
+                v[-1] = 0.0f;
+                v[W] = 0.0f;
+            }
+            const float *restrict t = tgt + base + (int64_t)y * W;
+            const float *restrict v = recon + base + (int64_t)y * W;
+            const float *restrict q = slope + base + (int64_t)y * W;
+            const float *restrict sm = buf, *restrict syy = buf + P, *restrict sxy = buf + 2 * P;
+            for (int x = 0; x < W; x++) {
+                const float hm = sm[x] + sm[x + 1] + sm[x + 2];
+                const float hyy = syy[x] + syy[x + 1] + syy[x + 2];
+                const float hxy = sxy[x] + sxy[x + 1] + sxy[x + 2];
+                const float diff = v[x] - t[x];
+                const float sgn = diff > 0.0f ? 1.0f : diff < 0.0f ? -1.0f : 0.0f;
+                const float dr = (hm + 2 * v[x] * hyy + t[x] * hxy) * ninth + l1 * sgn;
+                out[x] += q[x] * dr;
+            }
+            /* columns 1 and W - 2 also receive the padding's copies of columns 0 and W - 1 */
+            const int fold[2] = {1, W - 2}, from[2] = {1, W};
+            for (int i = 0; i < 2; i++) {
+                const int x = fold[i], f = from[i];
+                out[x] += q[x] * (sm[f] + 2 * v[x] * syy[f] + t[x] * sxy[f]) * ninth;
+            }
+        }
+    }
+}
+
+/* berHu (revlight.losses.berhu) of n predictions against their targets, valid where the
+ * target is finite and > 0: c = c_ratio * the largest |pred - target| over the valid pixels
+ * (all = 0) or over every pixel, a pixel without a target counting a target of 0 (all = 1),
+ * at least 1e-6. Writes the mean over valid pixels of |e| (|e| <= c) or (e^2 + c^2) / (2c)
+ * into out[0], the number of valid pixels into out[1], and the mean's gradient with respect
+ * to pred into grad (0 where there is no target). terms: n floats. */
+void rl_berhu(const float *restrict pred, const float *restrict target, int64_t n,
+              float c_ratio, int all, float *restrict grad, double *out, float *restrict terms)
+{
+    /* the errors are >= 0, so their bit patterns order as they do: an integer maximum */
+    int32_t largest = 0;
+    int64_t count = 0;
+    for (int64_t i = 0; i < n; i++) {
+        const float t = target[i];
+        const int valid = t > 0.0f && t <= 3.4028234663852886e38f;  /* false for NaN */
+        count += valid;
+        const float e = fabsf(pred[i] - (valid ? t : 0.0f));
+        int32_t bits;
+        memcpy(&bits, &e, sizeof bits);
+        bits = (valid || all) ? bits : 0;
+        largest = bits > largest ? bits : largest;
+    }
+    float top;
+    memcpy(&top, &largest, sizeof top);
+    float c = c_ratio * top;
+    c = c < 1e-6f ? 1e-6f : c;
+    const float inv = count > 0 ? 1.0f / (float)count : 0.0f, half = 1.0f / (2 * c);
+    for (int64_t i = 0; i < n; i++) {
+        const float t = target[i];
+        const int valid = t > 0.0f && t <= 3.4028234663852886e38f;
+        const float d = pred[i] - t, e = fabsf(d);
+        const float sgn = d > 0.0f ? 1.0f : d < 0.0f ? -1.0f : 0.0f;
+        const int near = e <= c;
+        terms[i] = valid ? (near ? e : (e * e + c * c) * half) : 0.0f;
+        grad[i] = valid ? (near ? sgn * inv : sgn * e / c * inv) : 0.0f;
+    }
+    double sums[4] = {0.0, 0.0, 0.0, 0.0};
+    int64_t i = 0;
+    for (; i + 4 <= n; i += 4)
+        for (int k = 0; k < 4; k++) sums[k] += terms[i + k];
+    for (; i < n; i++) sums[0] += terms[i];
+    const double total = (sums[0] + sums[1]) + (sums[2] + sums[3]);
+    out[0] = count > 0 ? total / (double)count : 0.0;
+    out[1] = (double)count;
+}
+
+/* The authors' MCN smoothness (revlight.losses.edge_aware_smoothness_raw) of one B x 1 x H x W
+ * disparity with the image's weights wx, wy (B x H x W: exp(-mean_c |g(image)|), 1 where
+ * the gradient is not defined): the mean of |gx(d) wx + gy(d) wy| with gx(t) = t(x) -
+ * t(x + 1) (0 in the last column), gy likewise down the rows. Writes the mean into out[0]
+ * and its gradient with respect to d into grad. s: a 2 x W + W float buffer. */
+void rl_smoothness_raw(const float *disp, const float *wxs, const float *wys, int B, int H,
+                       int W, float *grad, double *out, float *s)
+{
+    const int64_t plane = (int64_t)H * W;
+    const float inv = 1.0f / (float)((int64_t)B * plane);
+    double total = 0.0;
+    float *restrict sx = s, *restrict sy_prev = s + W, *restrict terms = s + 2 * W;
+    for (int b = 0; b < B; b++) {
+        for (int x = 0; x < W; x++) sy_prev[x] = 0.0f;
+        for (int y = 0; y < H; y++) {
+            const int64_t o = b * plane + (int64_t)y * W;
+            const float *restrict d = disp + o, *restrict wx = wxs + o, *restrict wy = wys + o;
+            const float *restrict below = y + 1 < H ? d + W : d;  /* gy = 0 in the last row */
+            float *restrict g = grad + o;
+            for (int x = 0; x < W; x++) {
+                const float gx = x + 1 < W ? d[x] - d[x + 1 < W ? x + 1 : x] : 0.0f;
+                const float gy = d[x] - below[x];
+                const float v = gx * wx[x] + gy * wy[x];
+                terms[x] = fabsf(v);
+                const float sgn = (v > 0.0f ? 1.0f : v < 0.0f ? -1.0f : 0.0f) * inv;
+                const float ax = x + 1 < W ? sgn * wx[x] : 0.0f;
+                const float ay = y + 1 < H ? sgn * wy[x] : 0.0f;
+                /* d v(x) / d d(x) = ax + ay; v(x - 1) and the row above take ax(x - 1), ay */
+                g[x] = ax + ay - sy_prev[x];
+                sx[x] = ax;
+                sy_prev[x] = ay;
+            }
+            for (int x = 1; x < W; x++) g[x] -= sx[x - 1];
+            float row_total = 0.0f;
+            for (int x = 0; x < W; x++) row_total += terms[x];
+            total += row_total;
+        }
+    }
+    out[0] = total * inv;
+}
