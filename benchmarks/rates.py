@@ -8,7 +8,8 @@ machine's speed drifts by 10-30% over minutes, and in turn each row meets the sa
 Rows, at the main job's sizes (the synthetic data, ``data=synth``):
 
 - ``PSMNet train step`` (the reference): B = 2, the stereo crop 64 x 192, max disparity 64,
-  the sum of its outputs' mean absolute values as the loss, Adam;
+  the sum of its outputs' mean absolute values as the loss, Adam as the trainings build it
+  (``revlight.optim``: fused);
 - ``MCN train step``: ``MCNModule.losses`` (berHu on both heads, reconstruction, smoothness)
   of a batch of 2 crops of 128 x 192 (the README's schedule, ``schedule.mcn_crop``) at width
   0.25, backward, Adam: what ``task=train_mcn`` runs a step, in the layout it trains in
@@ -36,6 +37,7 @@ from torch.utils.flop_counter import FlopCounterMode
 import revlight
 from revlight.completion.module import MCNModule
 from revlight.consensus import Consensus
+from revlight.optim import build_optimizer
 
 from _common import apply_smoke, benchmark_parser, markdown_table, set_threads, time_calls
 
@@ -58,7 +60,7 @@ def psmnet_step(size: dict) -> Callable[[], None]:
     h, w = size["crop"]
     net = revlight.build("backbone", "psmnet", max_disp=size["max_disp"]).train()
     pair = torch.rand(2, 3, h, w), torch.rand(2, 3, h, w)
-    optimizer = torch.optim.Adam(net.parameters(), 1e-4)
+    optimizer = build_optimizer(net.parameters(), None, 1e-4)
 
     def step() -> None:
         optimizer.zero_grad()
@@ -88,7 +90,7 @@ def mcn_step(size: dict, channels_last: bool) -> Callable[[], None]:
                        channels_last=channels_last)
     module.layout()
     batch = frames(size, 2, torch.Generator().manual_seed(0), "mcn_crop")
-    optimizer = torch.optim.Adam(module.parameters(), 1e-4)
+    optimizer = build_optimizer(module.parameters(), None, 1e-4)
 
     def step() -> None:
         optimizer.zero_grad()
@@ -105,7 +107,7 @@ def mcn_network_step(size: dict) -> Callable[[], None]:
     net = revlight.build("completion", "monoresmatch", width=size["width"]).train()
     net = net.to(memory_format=torch.channels_last)
     batch = frames(size, 2, torch.Generator().manual_seed(0), "mcn_crop")
-    optimizer = torch.optim.Adam(net.parameters(), 1e-4)
+    optimizer = build_optimizer(net.parameters(), None, 1e-4)
 
     def step() -> None:
         optimizer.zero_grad()

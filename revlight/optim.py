@@ -4,7 +4,8 @@ Both training modules (the MCN's and the stereo networks') build their optimiser
 here from two small configs, so every training offers the same choices:
 
 - ``optimizer``: ``{"name": "adam" | "adamw" | "sgd", **arguments}`` (the rate is the task's
-  ``lr``), or ``{"_target_": "torch.optim.RAdam", **arguments}`` for any other
+  ``lr``; Adam and AdamW run fused, one kernel for all parameters, unless ``fused`` or
+  ``foreach`` is given), or ``{"_target_": "torch.optim.RAdam", **arguments}`` for any other
   ``torch.optim.Optimizer`` class; None is Adam with betas (0.9, 0.999), the authors'.
 - ``scheduler``: ``{"name": "multistep" | "cosine" | "onecycle" | "none", **arguments}``;
   None is ``multistep``, the authors' step schedule, whose factor is the task's
@@ -46,9 +47,11 @@ def build_optimizer(params: Iterable[torch.nn.Parameter], cfg: dict[str, Any] | 
         return cls(params, lr=lr, **cfg)
     if name == "adam":
         cfg.setdefault("betas", (0.9, 0.999))
-        return torch.optim.Adam(params, lr=lr, **_tuples(cfg))
+        params = list(params)
+        return torch.optim.Adam(params, lr=lr, **_fused(params, _tuples(cfg)))
     if name == "adamw":
-        return torch.optim.AdamW(params, lr=lr, **_tuples(cfg))
+        params = list(params)
+        return torch.optim.AdamW(params, lr=lr, **_fused(params, _tuples(cfg)))
     if name == "sgd":
         return torch.optim.SGD(params, lr=lr, **cfg)
     raise ValueError(f"unknown optimizer '{name}'; known: {', '.join(OPTIMIZERS)}, or "
@@ -112,6 +115,27 @@ def configure(params: Iterable[torch.nn.Parameter], lr: float, optimizer: dict |
     opt = build_optimizer(params, optimizer, lr)
     entry = build_scheduler(opt, scheduler, **schedule)
     return opt if entry is None else {"optimizer": opt, "lr_scheduler": entry}
+
+
+def _fused(params: list, cfg: dict[str, Any]) -> dict[str, Any]:
+    """``cfg`` with ``fused=True`` where it names neither ``fused`` nor ``foreach`` and every
+    parameter is a floating-point CPU or CUDA tensor: the update of all parameters in one
+    kernel instead of a dozen tensor operations per parameter (the same arithmetic up to
+    float rounding; on the CPU, torch's default is the loop over parameters)."""
+    if "fused" in cfg or "foreach" in cfg:
+        return cfg
+    tensors = []
+    for p in params:
+        group = p.get("params") if isinstance(p, dict) else [p]
+        if isinstance(group, torch.Tensor):
+            group = [group]
+        if not isinstance(group, (list, tuple)):
+            return cfg  # a group's iterable is for the optimiser alone to read
+        tensors += group
+    if tensors and all(isinstance(t, torch.Tensor) and t.is_floating_point()
+                       and t.device.type in ("cpu", "cuda") for t in tensors):
+        return {**cfg, "fused": True}
+    return cfg
 
 
 def _tuples(cfg: dict[str, Any]) -> dict[str, Any]:

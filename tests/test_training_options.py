@@ -170,6 +170,29 @@ def test_optimizers_by_name_and_target():
         build_optimizer(params(), {"_target_": "torch.nn.Linear"}, 1e-3)
 
 
+@pytest.mark.parametrize("name", ["adam", "adamw"])
+def test_adam_runs_fused_with_the_loops_numbers(name):
+    """Adam and AdamW update every CPU parameter in one fused kernel, unless told otherwise,
+    and follow the per-parameter loop's trajectory."""
+    def trajectory(cfg: dict) -> tuple[torch.optim.Optimizer, torch.Tensor]:
+        torch.manual_seed(0)
+        net = torch.nn.Sequential(torch.nn.Linear(4, 8), torch.nn.ReLU(), torch.nn.Linear(8, 1))
+        opt = build_optimizer(net.parameters(), cfg, 1e-2)
+        x = torch.randn(16, 4, generator=torch.Generator().manual_seed(1))
+        for _ in range(20):
+            opt.zero_grad()
+            net(x).pow(2).mean().backward()
+            opt.step()
+        return opt, torch.cat([p.detach().flatten() for p in net.parameters()])
+
+    fused, weights = trajectory({"name": name, "weight_decay": 0.05})
+    loop, reference = trajectory({"name": name, "weight_decay": 0.05, "fused": False})
+    assert fused.defaults["fused"] is True and not loop.defaults["fused"]
+    assert not build_optimizer(params(), {"name": name, "foreach": True}, 1e-3).defaults["fused"]
+    torch.testing.assert_close(weights, reference, rtol=1e-5, atol=1e-6)
+    assert not torch.equal(weights, trajectory({"name": name})[1])  # weight decay counted
+
+
 def rates(scheduler_cfg: dict, steps: int, **kw) -> list[float]:
     opt = torch.optim.SGD(params(), lr=0.1, momentum=0.9)
     entry = build_scheduler(opt, scheduler_cfg, milestones=kw.get("milestones", [2]),

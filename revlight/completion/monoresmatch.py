@@ -121,8 +121,9 @@ def sample_horizontal(features: Tensor, offset: Tensor, native: bool | str = Fal
         features: B x C x H x W.
         offset: B x 1 x H x W, in pixels of this width.
         native: whether channels-last float32 CPU features are sampled by
-            :mod:`revlight.native`'s C kernel where no gradient is needed (inference; the
-            same numbers): "auto", true or false (the torch code here).
+            :mod:`revlight.native`'s C kernels, forward and backward (the same values, the
+            gradients up to the order of their sums): "auto", true or false (the torch code
+            here).
 
     Returns:
         B x C x H x W.
@@ -134,9 +135,9 @@ def sample_horizontal(features: Tensor, offset: Tensor, native: bool | str = Fal
     if (native is not False and features.dtype == offset.dtype == torch.float32
             and channels > 1 and not features.is_contiguous()
             and features.is_contiguous(memory_format=torch.channels_last)
-            and not (torch.is_grad_enabled() and (features.requires_grad
-                                                  or offset.requires_grad))
             and native_kernels.use(native, features, offset)):
+        if torch.is_grad_enabled() and (features.requires_grad or offset.requires_grad):
+            return _NativeWarp.apply(features, offset)
         return native_kernels.warp_channels_last(features, offset)
     columns = torch.arange(width, device=features.device, dtype=features.dtype)
     position = columns + offset
@@ -248,6 +249,22 @@ class _NativeCorrelation(torch.autograd.Function):
         grad_left, grad_right = native_kernels.correlation_backward(
             left, right, grad.to(torch.float32), ctx.max_displacement)
         return grad_left, grad_right, None, None
+
+
+class _NativeWarp(torch.autograd.Function):
+    """sample_horizontal of channels-last features by the C kernels, with their gradient."""
+
+    @staticmethod
+    def forward(ctx: Any, features: Tensor, offset: Tensor) -> Tensor:
+        ctx.save_for_backward(features, offset)
+        return native_kernels.warp_channels_last(features, offset)
+
+    @staticmethod
+    def backward(ctx: Any, grad: Tensor) -> tuple[Tensor, Tensor]:
+        features, offset = ctx.saved_tensors
+        grad_features, grad_offset = native_kernels.warp_channels_last_backward(
+            features, offset, grad)
+        return grad_features, grad_offset.to(offset.dtype)
 
 
 class StemBlock(nn.Module):
@@ -409,10 +426,9 @@ class MonoResMatch(nn.Module):
             resolution (20 in the original).
         width: multiplier of every layer's channels (1.0: the original network; 0.25 gives
             about 1/16 of the parameters and of the work, for small CPU runs).
-        native: whether the refinement's correlation of float32 CPU features (forward and
-            backward) and its warps in inference run in :mod:`revlight.native`'s C kernels
-            ("auto": where they compile; the same numbers up to float rounding), or the
-            torch code (false).
+        native: whether the refinement's correlation and warps of float32 CPU features
+            (forward and backward) run in :mod:`revlight.native`'s C kernels ("auto": where
+            they compile; the same numbers up to float rounding), or the torch code (false).
     """
 
     def __init__(self, in_channels: int = 4, initial_scales: int = 4,

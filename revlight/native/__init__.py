@@ -79,6 +79,7 @@ _SIGNATURES = {
     "rl_sgm_scratch": (_I, _I, _I, _P),
     "rl_correlation": (_P, _P, _I, _I, _I, _I, _I, _I, _I, _P, _P),
     "rl_warp_last": (_P, _P, _I, _I, _I, _I, _I, _P),
+    "rl_warp_last_backward": (_P, _P, _P, _I, _I, _I, _I, _I, _P, _P),
     "rl_correlation_backward": (_P, _P, _P, _I, _I, _I, _I, _I, _I, _P, _P, _P),
     "rl_photo_sample": (_P, _P, _P, _I, _I, _I, _I, _I, _P, _P),
     "rl_photo_ssim": (_P, _P, _I, _I, _I, _F, _F, _I, _I, _P, _P, _P),
@@ -907,6 +908,26 @@ def smoothness_raw(disparity: Tensor, weights: tuple[Tensor, Tensor]) -> tuple[T
     lib.rl_smoothness_raw(_ptr(disparity), _ptr(wx), _ptr(wy), batch, height, width,
                           _ptr(grad), out.ctypes.data, _ptr(scratch))
     return torch.tensor(out[0], dtype=torch.float32), grad
+
+
+def warp_channels_last_backward(features: Tensor, offset: Tensor, grad: Tensor
+                                ) -> tuple[Tensor, Tensor]:
+    """The gradients of :func:`warp_channels_last` with respect to ``features`` (channels-last,
+    like them) and ``offset``, given the output's gradient ``grad``."""
+    lib = library()
+    batch, channels, height, width = features.shape
+    values = features.permute(0, 2, 3, 1).contiguous()
+    offset = offset.to(torch.float32).contiguous()
+    upstream = grad.to(torch.float32).permute(0, 2, 3, 1).contiguous()
+    grad_values, grad_offset = torch.empty_like(values), torch.empty_like(offset)
+
+    def call(b: int, y0: int, y1: int) -> None:
+        lib.rl_warp_last_backward(_ptr(values[b]), _ptr(offset[b]), _ptr(upstream[b]), height,
+                                  width, channels, y0, y1, _ptr(grad_values[b]),
+                                  _ptr(grad_offset[b]))
+
+    _by_rows(batch, height, call)
+    return grad_values.permute(0, 3, 1, 2), grad_offset
 
 
 #: glibc's mallopt parameters (malloc.h).

@@ -1062,3 +1062,40 @@ void rl_smoothness_raw(const float *disp, const float *wxs, const float *wys, in
     }
     out[0] = total * inv;
 }
+
+/* The gradients of rl_warp_last for rows y0..y1-1 of one image, given the output's gradient
+ * g (H x W x C): grad_features (H x W x C, zeroed here) receives (1 - w) g at column l and
+ * w g at column l + 1, grad_offset (H x W) the sum over channels of g (f[l + 1] - f[l]); both
+ * 0 where p is outside [0, W - 1]. A row's gradients stay in that row. */
+void rl_warp_last_backward(const float *features, const float *offset, const float *g, int H,
+                           int W, int C, int y0, int y1, float *grad_features,
+                           float *grad_offset)
+{
+    const int top = W - 2 > 0 ? W - 2 : 0;
+    for (int y = y0; y < y1; y++) {
+        const float *row = features + (int64_t)y * W * C;
+        float *grow = grad_features + (int64_t)y * W * C;
+        for (int64_t k = 0; k < (int64_t)W * C; k++) grow[k] = 0.0f;
+        for (int x = 0; x < W; x++) {
+            const float p = (float)x + offset[(int64_t)y * W + x];
+            if (!(p >= 0.0f && p <= (float)(W - 1))) {
+                grad_offset[(int64_t)y * W + x] = 0.0f;
+                continue;
+            }
+            float l = floorf(p);
+            l = l < 0.0f ? 0.0f : l > (float)top ? (float)top : l;
+            const float w = p - l;
+            const int i = (int)l, j = i + 1 < W ? i + 1 : W - 1;
+            const float *restrict a = row + (int64_t)i * C, *restrict b = row + (int64_t)j * C;
+            const float *restrict gp = g + ((int64_t)y * W + x) * C;
+            float *ga = grow + (int64_t)i * C, *gb = grow + (int64_t)j * C;
+            float dot = 0.0f;
+            for (int c = 0; c < C; c++) {
+                ga[c] += (1.0f - w) * gp[c];
+                gb[c] += w * gp[c];
+                dot += gp[c] * (b[c] - a[c]);
+            }
+            grad_offset[(int64_t)y * W + x] = dot;
+        }
+    }
+}

@@ -492,6 +492,26 @@ def test_warp_equals_the_torch_one_in_inference():
             got = sample_horizontal(features, offset, native=True)
         assert torch.equal(got, expected), width
         assert got.is_contiguous(memory_format=torch.channels_last)
-    # where a gradient is wanted the torch code runs (the kernel has no backward)
-    wanted = features.clone().requires_grad_()
-    assert sample_horizontal(wanted, offset, native=True).grad_fn is not None
+
+
+def test_warp_gradients_equal_the_torch_ones():
+    from revlight.completion.monoresmatch import sample_horizontal
+
+    g = torch.Generator().manual_seed(5)
+    for width in (1, 2, 9, 33):
+        features = torch.randn(2, 5, 4, width, generator=g).contiguous(
+            memory_format=torch.channels_last)
+        offset = (torch.rand(2, 1, 4, width, generator=g) - 0.5) * 2.4 * width
+        offset[0, 0, 0, 0] = width - 1  # the last column exactly
+        upstream = torch.randn(2, 5, 4, width, generator=g)
+        results = []
+        for native in (False, True):
+            f, o = features.clone().requires_grad_(), offset.clone().requires_grad_()
+            out = sample_horizontal(f, o, native=native)
+            (out * upstream).sum().backward()
+            results.append((out.detach(), f.grad, o.grad))
+        (expected, *grads), (got, *native_grads) = results
+        assert torch.equal(got, expected), width
+        assert native_grads[0].is_contiguous(memory_format=torch.channels_last)
+        for a, b in zip(native_grads, grads):
+            torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-6)
