@@ -1063,6 +1063,16 @@ void rl_smoothness_raw(const float *disp, const float *wxs, const float *wys, in
     out[0] = total * inv;
 }
 
+/* ga += wa g, gb += wb g over C channels (two distinct columns). */
+static void spread(const float *restrict g, float wa, float wb, int C, float *restrict ga,
+                   float *restrict gb)
+{
+    for (int c = 0; c < C; c++) {
+        ga[c] += wa * g[c];
+        gb[c] += wb * g[c];
+    }
+}
+
 /* The gradients of rl_warp_last for rows y0..y1-1 of one image, given the output's gradient
  * g (H x W x C): grad_features (H x W x C, zeroed here) receives (1 - w) g at column l and
  * w g at column l + 1, grad_offset (H x W) the sum over channels of g (f[l + 1] - f[l]); both
@@ -1088,13 +1098,10 @@ void rl_warp_last_backward(const float *features, const float *offset, const flo
             const int i = (int)l, j = i + 1 < W ? i + 1 : W - 1;
             const float *restrict a = row + (int64_t)i * C, *restrict b = row + (int64_t)j * C;
             const float *restrict gp = g + ((int64_t)y * W + x) * C;
-            float *ga = grow + (int64_t)i * C, *gb = grow + (int64_t)j * C;
+            if (i != j) spread(gp, 1.0f - w, w, C, grow + (int64_t)i * C, grow + (int64_t)j * C);
+            else for (int c = 0; c < C; c++) grow[(int64_t)i * C + c] += gp[c];
             float dot = 0.0f;
-            for (int c = 0; c < C; c++) {
-                ga[c] += (1.0f - w) * gp[c];
-                gb[c] += w * gp[c];
-                dot += gp[c] * (b[c] - a[c]);
-            }
+            for (int c = 0; c < C; c++) dot += gp[c] * (b[c] - a[c]);
             grad_offset[(int64_t)y * W + x] = dot;
         }
     }

@@ -120,7 +120,8 @@ def test_smoothness_weights_follow_an_image_changed_in_place():
 
 def test_mcn_training_follows_the_same_loss_curve(monkeypatch):
     """Five Adam steps of the MCN (its training losses over all eleven maps, views flipped
-    per sample) give the same losses with the kernels as with the torch code."""
+    per sample) give the same losses, term by term, with the kernels as with the torch
+    code."""
     import functools
 
     from revlight.completion import module as mcn_module
@@ -138,18 +139,26 @@ def test_mcn_training_follows_the_same_loss_curve(monkeypatch):
         curve = []
         for _ in range(5):
             optimizer.zero_grad()
-            loss = mcn.losses(batch)["loss"]
-            loss.backward()
+            terms = mcn.losses(batch)
+            terms["loss"].backward()
             optimizer.step()
-            curve.append(loss.item())
+            curve += [terms[key].item() for key in ("loss", "proxy", "photo", "smooth")]
         return curve
 
+    calls = []
+    for name in ("photometric", "berhu", "smoothness_raw"):  # count the kernels' calls
+        kernel = getattr(losses.native_kernels, name)
+        monkeypatch.setattr(losses.native_kernels, name, functools.partial(
+            lambda kernel, name, *a: calls.append(name) or kernel(*a), kernel, name))
     with_kernels = run()
+    # 7 left and 4 right maps a step, each term by its kernel
+    assert sorted(set(calls)) == ["berhu", "photometric", "smoothness_raw"]
+    assert len(calls) == 5 * 3 * 11
     for name in ("photometric", "berhu"):
         monkeypatch.setattr(mcn_module, name,
                             functools.partial(getattr(losses, name), native=False))
     monkeypatch.setitem(mcn_module.SMOOTHNESS, "raw", functools.partial(
         losses.edge_aware_smoothness_raw, native=False))
-    without = run()
-    assert without != with_kernels  # the two paths ran (their sums round apart)
-    assert without == pytest.approx(with_kernels, rel=1e-4)
+    calls.clear()
+    assert run() == pytest.approx(with_kernels, rel=1e-4)
+    assert not calls
