@@ -80,7 +80,7 @@ _SIGNATURES = {
     "rl_correlation": (_P, _P, _I, _I, _I, _I, _I, _I, _I, _P, _P),
     "rl_warp_last": (_P, _P, _I, _I, _I, _I, _I, _P),
     "rl_warp_last_backward": (_P, _P, _P, _I, _I, _I, _I, _I, _P, _P),
-    "rl_correlation_backward": (_P, _P, _P, _I, _I, _I, _I, _I, _I, _P, _P, _P),
+    "rl_correlation_backward": (_P, _P, _P, _I, _I, _I, _I, _I, _I, _I, _P, _P, _P),
     "rl_photo_sample": (_P, _P, _P, _I, _I, _I, _I, _I, _P, _P),
     "rl_photo_ssim": (_P, _P, _I, _I, _I, _F, _F, _I, _I, _P, _P, _P),
     "rl_photo_grad": (_P, _P, _P, _P, _I, _I, _I, _F, _F, _I, _I, _P, _P),
@@ -787,16 +787,21 @@ def correlation(left: Tensor, right: Tensor, max_displacement: int,
 def correlation_backward(left: Tensor, right: Tensor, grad: Tensor,
                          max_displacement: int) -> tuple[Tensor, Tensor]:
     """The gradients of :func:`correlation` with respect to ``left`` and ``right``, given
-    the output's ``grad`` (all float32, channels-first)."""
+    the output's ``grad`` (float32; the features channels-first, ``grad`` channels-first or
+    channels-last)."""
     lib = library()
-    left, right, grad = left.contiguous(), right.contiguous(), grad.contiguous()
+    left, right = left.contiguous(), right.contiguous()
+    last = not grad.is_contiguous() and grad.is_contiguous(memory_format=torch.channels_last)
+    # a channels-last gradient (a channels-last network's) is read as it is, row by row
+    grad = grad.permute(0, 2, 3, 1) if last else grad.contiguous()
     batch, channels, height, width = left.shape
     grad_left, grad_right = torch.empty_like(left), torch.empty_like(right)
+    shifts = 2 * max_displacement + 1
 
     def call(b: int, y0: int, y1: int) -> None:
-        scaled = _scratch(width, np.float32)
+        scaled = _scratch((shifts + 1) * width if last else width, np.float32)
         lib.rl_correlation_backward(_ptr(left[b]), _ptr(right[b]), _ptr(grad[b]), channels,
-                                    height, width, max_displacement, y0, y1,
+                                    height, width, max_displacement, y0, y1, int(last),
                                     _ptr(grad_left[b]), _ptr(grad_right[b]), _ptr(scaled))
 
     _by_rows(batch, height, call)

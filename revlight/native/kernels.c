@@ -725,14 +725,22 @@ void rl_correlation(const float *left, const float *right, int C, int H, int W, 
 
 /* The gradients of rl_correlation for rows y0..y1-1: grad_left[c, y, x] = sum_k g[k, y, x]
  * / C * right[c, y, x + s], grad_right[c, y, x + s] = sum_k g[k, y, x] / C * left[c, y, x],
- * over the shifts s = k - md that stay inside the row. scaled: a W-float buffer. */
+ * over the shifts s = k - md that stay inside the row. grad: K x H x W, or H x W x K with
+ * grad_last (K = 2 md + 1). scaled: a W-float buffer, (K + 1) W floats with grad_last. */
 void rl_correlation_backward(const float *left, const float *right, const float *grad, int C,
-                             int H, int W, int md, int y0, int y1, float *grad_left,
-                             float *grad_right, float *scaled)
+                             int H, int W, int md, int y0, int y1, int grad_last,
+                             float *grad_left, float *grad_right, float *scaled)
 {
     const int64_t plane = (int64_t)H * W;
     const float n = (float)C;
+    const int K = 2 * md + 1;
+    float *rows = scaled + W;  /* with grad_last: the row's K x W gradients, transposed */
     for (int y = y0; y < y1; y++) {
+        if (grad_last) {
+            const float *g = grad + (int64_t)y * W * K;
+            for (int x = 0; x < W; x++)
+                for (int k = 0; k < K; k++) rows[(int64_t)k * W + x] = g[(int64_t)x * K + k];
+        }
         for (int c = 0; c < C; c++) {
             float *restrict gl = grad_left + c * plane + (int64_t)y * W;
             float *restrict gr = grad_right + c * plane + (int64_t)y * W;
@@ -742,7 +750,8 @@ void rl_correlation_backward(const float *left, const float *right, const float 
             const int s = k - md;
             const int x0 = s < 0 ? -s : 0, x1 = s > 0 ? W - s : W;
             if (x1 <= x0) continue;
-            const float *restrict g = grad + k * plane + (int64_t)y * W;
+            const float *restrict g = grad_last ? rows + (int64_t)k * W
+                                                : grad + k * plane + (int64_t)y * W;
             float *restrict gs = scaled;
             for (int x = x0; x < x1; x++) gs[x] = g[x] / n;
             for (int c = 0; c < C; c++) {

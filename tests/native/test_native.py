@@ -462,12 +462,14 @@ def test_correlation_equals_the_torch_one_with_its_gradients(shape, shifts, layo
     fmt = torch.channels_last if layout == "channels-last" else torch.contiguous_format
     left, right = (torch.randn(shape, generator=g).contiguous(memory_format=fmt)
                    for _ in range(2))
-    grad = torch.randn(shape[0], 2 * shifts + 1, *shape[2:], generator=g)
+    # the output's gradient in the layout a network of this layout hands back
+    grad = torch.randn(shape[0], 2 * shifts + 1, *shape[2:], generator=g).contiguous(
+        memory_format=fmt)
     results = []
     for native_on in (False, True):
         a, b = left.clone().requires_grad_(), right.clone().requires_grad_()
         out = correlation_1d(a, b, shifts, native=native_on)
-        (out * grad).sum().backward()
+        out.backward(grad)
         results.append((out, a.grad, b.grad))
     (expected, *grads), (got, *native_grads) = results
     torch.testing.assert_close(got, expected, rtol=1e-6, atol=1e-6)
@@ -515,3 +517,13 @@ def test_warp_gradients_equal_the_torch_ones():
         assert native_grads[0].is_contiguous(memory_format=torch.channels_last)
         for a, b in zip(native_grads, grads):
             torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-6)
+
+
+def test_correlation_backward_reads_a_channels_last_gradient_as_a_channels_first_one():
+    g = torch.Generator().manual_seed(6)
+    left, right = torch.randn(2, 5, 3, 11, generator=g), torch.randn(2, 5, 3, 11, generator=g)
+    grad = torch.randn(2, 9, 3, 11, generator=g)
+    expected = native.correlation_backward(left, right, grad, 4)
+    got = native.correlation_backward(left, right,
+                                      grad.contiguous(memory_format=torch.channels_last), 4)
+    assert all(torch.equal(a, b) for a, b in zip(got, expected))
