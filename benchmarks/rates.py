@@ -13,7 +13,7 @@ Rows, at the main job's sizes (the synthetic data, ``data=synth``):
 - ``MCN train step``: ``MCNModule.losses`` (berHu on both heads, reconstruction, smoothness)
   of a batch of 2 crops of 128 x 192 (the README's schedule, ``schedule.mcn_crop``) at width
   0.25, backward, Adam: what ``task=train_mcn`` runs a step, in the layout it trains in
-  (``--layout``: channels-last activations on the CPU, ``task.channels_last``, or
+  (``--layout``: channels-last weights on the CPU, ``task.channels_last``, or
   channels-first);
 - ``MCN network alone``: the same network's forward and backward with a plain loss (the
   mean absolute values of its outputs): what its convolutions reach without the loss terms;
@@ -88,6 +88,7 @@ def mcn_step(size: dict, channels_last: bool) -> Callable[[], None]:
     torch.manual_seed(0)
     module = MCNModule({"name": "monoresmatch", "width": size["width"]},
                        channels_last=channels_last)
+    module.layout()
     batch = frames(size, 2, torch.Generator().manual_seed(0), "mcn_crop")
     optimizer = build_optimizer(module.parameters(), None, 1e-4)
 
@@ -104,13 +105,13 @@ def mcn_network_step(size: dict) -> Callable[[], None]:
     values, backward, Adam (no berHu, reconstruction or smoothness terms)."""
     torch.manual_seed(0)
     net = revlight.build("completion", "monoresmatch", width=size["width"]).train()
+    net = net.to(memory_format=torch.channels_last)
     batch = frames(size, 2, torch.Generator().manual_seed(0), "mcn_crop")
-    image = batch["left"].contiguous(memory_format=torch.channels_last)
     optimizer = build_optimizer(net.parameters(), None, 1e-4)
 
     def step() -> None:
         optimizer.zero_grad()
-        left, right = net.forward_with_right(image, batch["proxy"])
+        left, right = net.forward_with_right(batch["left"], batch["proxy"])
         sum(o.abs().mean() for o in [*left, *right]).backward()
         optimizer.step()
 

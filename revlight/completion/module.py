@@ -76,13 +76,11 @@ class MCNModule(L.LightningModule):
             resizes them (``task.size``); None: padded.
         optimizer, scheduler: the ``optimizer`` and ``scheduler`` configs (None: Adam and
             ``multistep``, the authors'; see :mod:`revlight.optim`).
-        channels_last: on the CPU, hand the network its image channels-last
+        channels_last: on the CPU, hold the network's weights channels-last
             (``torch.channels_last``), so that its convolutions run in that layout, the one
-            oneDNN's convolutions of a few channels run fastest in (monoResMatch follows its
-            input's layout); the weights stay channels-first, so that their gradients and
-            Adam's fused update need no conversion (docs/benchmarks.md, "Rates"), and the
-            losses read the images as they come. The same numbers up to the order of float
-            sums. No effect on other devices.
+            oneDNN's convolutions of a few channels run fastest in (docs/benchmarks.md,
+            "Rates"); the images stay channels-first for the losses. The same numbers up to
+            the order of float sums. No effect on other devices.
     """
 
     def __init__(
@@ -125,13 +123,16 @@ class MCNModule(L.LightningModule):
     def forward(self, image: Tensor, sparse: Tensor) -> list[Tensor]:
         return self.net(image, sparse)
 
-    def network_input(self, image: Tensor) -> Tensor:
-        """The image as the network is given it in training: channels-last on the CPU where
-        ``channels_last`` asks for it, else as it is."""
-        if (self.hparams.get("channels_last", False) and image.device.type == "cpu"
-                and image.dim() == 4):
-            return image.contiguous(memory_format=torch.channels_last)
-        return image
+    def layout(self) -> None:
+        """Put the network's weights in the training layout: channels-last where asked for
+        (``channels_last``) and on the CPU."""
+        weight = next(self.net.parameters(), None)
+        if (self.hparams.get("channels_last", False) and weight is not None
+                and weight.device.type == "cpu"):
+            self.net.to(memory_format=torch.channels_last)
+
+    def on_fit_start(self) -> None:
+        self.layout()
 
     def inputs(self, proxy: Tensor) -> Tensor:
         """The input points of one step: a random subset of ``proxy`` (R) or all of it."""
@@ -145,11 +146,10 @@ class MCNModule(L.LightningModule):
         proxy_right = batch.get("proxy_right") if hp.get("right_proxy", True) else None
         with_right = (hp.photo_weight > 0 or proxy_right is not None) and hasattr(
             self.net, "forward_with_right")
-        image = self.network_input(left)
         if with_right:
-            outputs, outputs_right = self.net.forward_with_right(image, sparse)
+            outputs, outputs_right = self.net.forward_with_right(left, sparse)
         else:
-            outputs, outputs_right = self.net(image, sparse), []
+            outputs, outputs_right = self.net(left, sparse), []
         # left x matches right x - d; x + d in a mirrored pair or a right-view sample
         other_side = self._flag(batch, "mirrored", left) ^ self._flag(batch, "right_view", left)
         sign = torch.where(other_side, 1.0, -1.0).to(left)

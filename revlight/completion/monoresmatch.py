@@ -481,15 +481,12 @@ class MonoResMatch(nn.Module):
                 raise ValueError(f"sparse must be {batch} x 1 x {height} x {width}, got {got}")
 
     def _input(self, image: Tensor, sparse: Tensor | None) -> Tensor:
-        """The first layer's input: the image, then the sparse channels in_channels asks for,
-        in the image's layout (a channels-last image makes every layer run channels-last)."""
+        """The first layer's input: the image, then the sparse channels in_channels asks for."""
         x = image
         if self.in_channels > 3:
             x = torch.cat([x, sparse.to(image.dtype)], 1)
         if self.in_channels == 5:
             x = torch.cat([x, (sparse > 0).to(image.dtype)], 1)
-        if not image.is_contiguous() and image.is_contiguous(memory_format=torch.channels_last):
-            x = x.contiguous(memory_format=torch.channels_last)
         return x
 
     def forward_with_right(self, image: Tensor,

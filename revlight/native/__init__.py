@@ -80,7 +80,8 @@ _SIGNATURES = {
     "rl_correlation": (_P, _P, _I, _I, _I, _I, _I, _I, _I, _P, _P),
     "rl_warp_last": (_P, _P, _I, _I, _I, _I, _I, _P),
     "rl_warp_last_backward": (_P, _P, _P, _I, _I, _I, _I, _I, _P, _P),
-    "rl_correlation_backward": (_P, _P, _P, _I, _I, _I, _I, _I, _I, _I, _P, _P, _P),
+    "rl_correlation_backward": (_P, _P, _P, _I, _I, _I, _I, _I, _I, ctypes.c_int64,
+                                ctypes.c_int64, _P, _P, _P),
     "rl_photo_sample": (_P, _P, _P, _I, _I, _I, _I, _I, _P, _P),
     "rl_photo_ssim": (_P, _P, _I, _I, _I, _F, _F, _I, _I, _P, _P, _P),
     "rl_photo_grad": (_P, _P, _P, _P, _I, _I, _I, _F, _F, _I, _I, _P, _P),
@@ -791,9 +792,11 @@ def correlation_backward(left: Tensor, right: Tensor, grad: Tensor,
     channels-last)."""
     lib = library()
     left, right = left.contiguous(), right.contiguous()
-    last = not grad.is_contiguous() and grad.is_contiguous(memory_format=torch.channels_last)
-    # a channels-last gradient (a channels-last network's) is read as it is, row by row
-    grad = grad.permute(0, 2, 3, 1) if last else grad.contiguous()
+    # a gradient with its channels innermost (a channels-last network's, or a channel slice
+    # of one: the concatenation's backward) is read as it is, row by row
+    last = (grad.stride(1) == 1 and grad.shape[1] > 1 and grad.stride(3) >= grad.shape[1]
+            and grad.stride(2) >= grad.stride(3) * grad.shape[3])
+    grad = grad if last else grad.contiguous()
     batch, channels, height, width = left.shape
     grad_left, grad_right = torch.empty_like(left), torch.empty_like(right)
     shifts = 2 * max_displacement + 1
@@ -801,7 +804,8 @@ def correlation_backward(left: Tensor, right: Tensor, grad: Tensor,
     def call(b: int, y0: int, y1: int) -> None:
         scaled = _scratch((shifts + 1) * width if last else width, np.float32)
         lib.rl_correlation_backward(_ptr(left[b]), _ptr(right[b]), _ptr(grad[b]), channels,
-                                    height, width, max_displacement, y0, y1, int(last),
+                                    height, width, max_displacement, y0, y1,
+                                    grad.stride(2) if last else 0, grad.stride(3) if last else 0,
                                     _ptr(grad_left[b]), _ptr(grad_right[b]), _ptr(scaled))
 
     _by_rows(batch, height, call)

@@ -725,21 +725,26 @@ void rl_correlation(const float *left, const float *right, int C, int H, int W, 
 
 /* The gradients of rl_correlation for rows y0..y1-1: grad_left[c, y, x] = sum_k g[k, y, x]
  * / C * right[c, y, x + s], grad_right[c, y, x + s] = sum_k g[k, y, x] / C * left[c, y, x],
- * over the shifts s = k - md that stay inside the row. grad: K x H x W, or H x W x K with
- * grad_last (K = 2 md + 1). scaled: a W-float buffer, (K + 1) W floats with grad_last. */
+ * over the shifts s = k - md that stay inside the row. grad: K x H x W (pixel_stride 0), or
+ * channels innermost (K = 2 md + 1 of them), pixel (y, x) at y row_stride + x pixel_stride
+ * (a channels-last tensor or a channel slice of one). scaled: a W-float buffer, (K + 1) W
+ * floats with channels innermost. */
 void rl_correlation_backward(const float *left, const float *right, const float *grad, int C,
-                             int H, int W, int md, int y0, int y1, int grad_last,
-                             float *grad_left, float *grad_right, float *scaled)
+                             int H, int W, int md, int y0, int y1, int64_t row_stride,
+                             int64_t pixel_stride, float *grad_left, float *grad_right,
+                             float *scaled)
 {
     const int64_t plane = (int64_t)H * W;
     const float n = (float)C;
     const int K = 2 * md + 1;
+    const int grad_last = pixel_stride > 0;
     float *rows = scaled + W;  /* with grad_last: the row's K x W gradients, transposed */
     for (int y = y0; y < y1; y++) {
         if (grad_last) {
-            const float *g = grad + (int64_t)y * W * K;
+            const float *g = grad + (int64_t)y * row_stride;
             for (int x = 0; x < W; x++)
-                for (int k = 0; k < K; k++) rows[(int64_t)k * W + x] = g[(int64_t)x * K + k];
+                for (int k = 0; k < K; k++)
+                    rows[(int64_t)k * W + x] = g[(int64_t)x * pixel_stride + k];
         }
         for (int c = 0; c < C; c++) {
             float *restrict gl = grad_left + c * plane + (int64_t)y * W;

@@ -527,3 +527,8 @@ def test_correlation_backward_reads_a_channels_last_gradient_as_a_channels_first
     got = native.correlation_backward(left, right,
                                       grad.contiguous(memory_format=torch.channels_last), 4)
     assert all(torch.equal(a, b) for a, b in zip(got, expected))
+    # a channel slice of a channels-last tensor, as the concatenation's backward hands it
+    wider = torch.randn(2, 13, 3, 11, generator=g).contiguous(memory_format=torch.channels_last)
+    wider[:, 2:11] = grad
+    got = native.correlation_backward(left, right, wider[:, 2:11], 4)
+    assert all(torch.equal(a, b) for a, b in zip(got, expected))
