@@ -82,9 +82,7 @@ _SIGNATURES = {
     "rl_warp_last_backward": (_P, _P, _P, _I, _I, _I, _I, _I, _P, _P),
     "rl_correlation_backward": (_P, _P, _P, _I, _I, _I, _I, _I, _I, ctypes.c_int64,
                                 ctypes.c_int64, _P, _P, _P),
-    "rl_photo_sample": (_P, _P, _P, _I, _I, _I, _I, _I, _P, _P),
-    "rl_photo_ssim": (_P, _P, _I, _I, _I, _F, _F, _I, _I, _P, _P, _P),
-    "rl_photo_grad": (_P, _P, _P, _P, _I, _I, _I, _F, _F, _I, _I, _P, _P),
+    "rl_photometric": (_P, _P, _P, _P, _I, _I, _I, _F, _F, _I, _I, _P, _P, _P),
     "rl_berhu": (_P, _P, ctypes.c_int64, _F, _I, _P, _P, _P),
     "rl_smoothness_raw": (_P, _P, _P, _I, _I, _I, _P, _P, _P),
 }
@@ -855,30 +853,17 @@ def photometric(target: Tensor, source: Tensor, disparity: Tensor, sign: Tensor,
     target, source = target.contiguous(), source.contiguous()
     disparity, sign = disparity.contiguous(), sign.to(torch.float32).contiguous()
     batch, channels, height, width = target.shape
-    rows = batch * height
-    recon, slope = torch.empty_like(source), torch.empty_like(source)
-    g = torch.empty(batch, channels, 3, height, width, dtype=torch.float32)
-    sums = np.zeros(rows, dtype=np.float64)
     grad = torch.empty_like(disparity)
+    sums = np.zeros(batch, dtype=np.float64)
     scale = 1.0 / (batch * channels * height * width)
-    parts = _split(rows)
-    _parallel(lambda part: lib.rl_photo_sample(_ptr(source), _ptr(disparity), _ptr(sign),
-                                               channels, height, width, *part, _ptr(recon),
-                                               _ptr(slope)), parts)
 
-    def statistics(part: tuple[int, int]) -> None:
-        rows = _scratch(5 * (width + 2) + width, np.float32)  # held here while the kernel writes it
-        lib.rl_photo_ssim(_ptr(target), _ptr(recon), channels, height, width, alpha, scale,
-                          *part, _ptr(g), sums.ctypes.data + sums.itemsize * part[0],
-                          _ptr(rows))
+    def images(part: tuple[int, int]) -> None:  # an image's rows depend on each other
+        ring = _scratch(20 * channels * width + 9 * width + 16, np.float32)
+        lib.rl_photometric(_ptr(target), _ptr(source), _ptr(disparity), _ptr(sign), channels,
+                           height, width, alpha, scale, *part, _ptr(grad), sums.ctypes.data,
+                           _ptr(ring))
 
-    def gradient(part: tuple[int, int]) -> None:
-        rows = _scratch(3 * (width + 2), np.float32)
-        lib.rl_photo_grad(_ptr(target), _ptr(recon), _ptr(slope), _ptr(g), channels, height,
-                          width, alpha, scale, *part, _ptr(grad), _ptr(rows))
-
-    _parallel(statistics, parts)
-    _parallel(gradient, parts)
+    _parallel(images, _split(batch))
     return torch.tensor(sums.sum() * scale, dtype=torch.float32), grad
 
 

@@ -800,14 +800,15 @@ void rl_warp_last(const float *features, const float *offset, int H, int W, int 
 }
 
 /* The reconstruction loss of revlight.losses.photometric, forward and backward with respect
- * to the disparity, in three passes over global rows r = b * H + y, r0..r1-1 (each pass needs
- * the previous one's rows around its own, so the caller waits for a pass before the next).
- * Images are B x C x H x W, maps B x H x W, row-major; sign holds one float per image.
+ * to the disparity, streamed over each image's rows: row i is sampled, SSIM is taken at row
+ * i - 1 (which needs the sampled rows around it) and the gradient at row i - 2 (which needs
+ * SSIM's gradients around it), each in a ring of four rows that stays in cache. Images are
+ * C x H x W, maps H x W, row-major.
  *
- * Pass 1: recon[b, c, y, x] = src[b, c, y, .] sampled linearly at p = x + sign[b] d(y, x),
- * 0 outside the row (grid_sample's bilinear sampling with zero padding at align_corners,
- * whose rows fall on pixel rows exactly), and slope = sign[b] (src(x0 + 1) - src(x0)), the
- * derivative of recon with respect to d. */
+ * Sampling: recon[c, y, x] = src[c, y, .] sampled linearly at p = x + sign d(y, x), 0 outside
+ * the row (grid_sample's bilinear sampling with zero padding at align_corners, whose rows
+ * fall on pixel rows exactly), and slope = sign (src(x0 + 1) - src(x0)), the derivative of
+ * recon with respect to d. */
 static void sample_row(const float *restrict in, const float *restrict d, float s, int W,
                        float *restrict out, float *restrict q)
 {
@@ -829,19 +830,6 @@ static void sample_row(const float *restrict in, const float *restrict d, float 
         const float v0 = in[j0] * (float)(i0 == j0), v1 = in[j1] * (float)(i0 + 1 == j1);
         out[x] = v0 * (1.0f - t) + v1 * t;
         q[x] = s * (v1 - v0);
-    }
-}
-
-void rl_photo_sample(const float *src, const float *disp, const float *sign, int C, int H,
-                     int W, int r0, int r1, float *recon, float *slope)
-{
-    const int64_t plane = (int64_t)H * W;
-    for (int r = r0; r < r1; r++) {
-        const int b = r / H, y = r % H;
-        for (int c = 0; c < C; c++) {
-            const int64_t row = ((int64_t)b * C + c) * plane + (int64_t)y * W;
-            sample_row(src + row, disp + (int64_t)r * W, sign[b], W, recon + row, slope + row);
-        }
     }
 }
 
@@ -898,96 +886,115 @@ static void ssim_row(const float *restrict v, const float *restrict t, const flo
     }
 }
 
-/* Pass 2: per pixel and channel, SSIM over the 3 x 3 window of the reflection-padded target
- * (tgt) and reconstruction, the loss term alpha (1 - SSIM) / 2 + (1 - alpha) |tgt - recon|
- * summed per row into sums[r - r0] (double), and the gradient of alpha (1 - SSIM) / 2 with
- * respect to the window means mu_y, E[y^2], E[xy], times scale, into g (3 planes a channel:
- * B x C x 3 x H x W). buf: 5 (W + 2) + W floats. */
-void rl_photo_ssim(const float *tgt, const float *recon, int C, int H, int W, float alpha,
-                   float scale, int r0, int r1, float *g, double *sums, float *buf)
+/* One row of the gradient: the adjoint of the window means of SSIM (each output's three
+ * gradients, rows g_above, g_row, g_below (NULL outside the image) plus the rows the
+ * reflection padding copied, g_extra (or NULL), spread over its 3 x 3 window and folded back
+ * onto the columns the padding copied) plus (1 - alpha) sign(recon - tgt) scale, times the
+ * slope, added over channels into out. g rows: 3 x W (mu_y, E[y^2], E[xy]); buf: 3 (W + 2). */
+static void gradient_row(const float *g_above, const float *g_row, const float *g_below,
+                         const float *g_extra, const float *restrict t,
+                         const float *restrict v, const float *restrict q, int W, float l1,
+                         float *restrict out, float *restrict buf)
 {
-    const int64_t plane = (int64_t)H * W;
-    const float gv = -0.5f * alpha * scale;
-    float *terms = buf + 5 * (W + 2);
-    for (int r = r0; r < r1; r++) {
-        const int b = r / H, y = r % H;
-        const int64_t above = (int64_t)reflect_index(y - 1, H) * W, row = (int64_t)y * W;
-        const int64_t below = (int64_t)reflect_index(y + 1, H) * W;
-        double total = 0.0;
-        for (int c = 0; c < C; c++) {
-            const float *t = tgt + ((int64_t)b * C + c) * plane;
-            const float *v = recon + ((int64_t)b * C + c) * plane;
-            ssim_columns(t + above, t + row, t + below, v + above, v + row, v + below, W, buf);
-            float *gm = g + ((int64_t)b * C + c) * 3 * plane + row;
-            ssim_row(buf, t + row, v + row, W, alpha, gv, gm, gm + plane, gm + 2 * plane, terms);
-            float row_total = 0.0f;  /* apart, so that ssim_row's loop vectorises */
-            for (int x = 0; x < W; x++) row_total += terms[x];
-            total += row_total;
+    const float ninth = 1.0f / 9.0f;
+    const int P = W + 2;
+    for (int k = 0; k < 3; k++) {
+        float *restrict s = buf + k * P + 1;
+        const float *restrict mid = g_row + (int64_t)k * W;
+        for (int x = 0; x < W; x++) s[x] = mid[x];
+        const float *rows[3] = {g_above, g_below, g_extra};
+        for (int i = 0; i < 3; i++) {
+            if (!rows[i]) continue;
+            const float *restrict r = rows[i] + (int64_t)k * W;
+            for (int x = 0; x < W; x++) s[x] += r[x];
         }
-        sums[r - r0] = total;
+        s[-1] = 0.0f;
+        s[W] = 0.0f;
+    }
+    const float *restrict sm = buf, *restrict syy = buf + P, *restrict sxy = buf + 2 * P;
+    for (int x = 0; x < W; x++) {
+        const float hm = sm[x] + sm[x + 1] + sm[x + 2];
+        const float hyy = syy[x] + syy[x + 1] + syy[x + 2];
+        const float hxy = sxy[x] + sxy[x + 1] + sxy[x + 2];
+        const float diff = v[x] - t[x];
+        const float sgn = diff > 0.0f ? 1.0f : diff < 0.0f ? -1.0f : 0.0f;
+        const float dr = (hm + 2 * v[x] * hyy + t[x] * hxy) * ninth + l1 * sgn;
+        out[x] += q[x] * dr;
+    }
+    /* columns 1 and W - 2 also receive the padding's copies of columns 0 and W - 1 */
+    const int fold[2] = {1, W - 2}, from[2] = {1, W};
+    for (int i = 0; i < 2; i++) {
+        const int x = fold[i], f = from[i];
+        out[x] += q[x] * (sm[f] + 2 * v[x] * syy[f] + t[x] * sxy[f]) * ninth;
     }
 }
 
-/* Pass 3: grad[b, y, x] = sum_c slope (d loss / d recon): the adjoint of pass 2's window
- * means (each output's three gradients spread over its reflection-padded 3 x 3 window and
- * folded back onto the pixels the padding copied) plus (1 - alpha) sign(recon - tgt) scale.
- * buf: 3 (W + 2) floats. */
-void rl_photo_grad(const float *tgt, const float *recon, const float *slope, const float *g,
-                   int C, int H, int W, float alpha, float scale, int r0, int r1, float *grad,
-                   float *buf)
+/* The loss of images b0..b1-1 of a batch: sums[b] = the sum of alpha (1 - SSIM) / 2 +
+ * (1 - alpha) |tgt - recon| over the image's channels and pixels (SSIM over the 3 x 3 window
+ * of the reflection-padded images), grad (B x H x W) = its derivative with respect to d times
+ * scale. sign: one float per image. ring: 4 C W (recon) + 4 C W (slope) + 12 C W (SSIM's
+ * gradients) + 9 W + 16 floats. */
+void rl_photometric(const float *tgt, const float *src, const float *disp, const float *sign,
+                    int C, int H, int W, float alpha, float scale, int b0, int b1, float *grad,
+                    double *sums, float *ring)
 {
-    const int64_t plane = (int64_t)H * W;
-    const float ninth = 1.0f / 9.0f, l1 = (1.0f - alpha) * scale;
-    const int P = W + 2;
-    for (int r = r0; r < r1; r++) {
-        const int b = r / H, y = r % H;
-        float *restrict out = grad + (int64_t)r * W;
-        for (int x = 0; x < W; x++) out[x] = 0.0f;
-        for (int c = 0; c < C; c++) {
-            const int64_t base = ((int64_t)b * C + c) * plane;
-            const float *gk = g + ((int64_t)b * C + c) * 3 * plane;
-            for (int k = 0; k < 3; k++) {
-                const float *restrict p = gk + k * plane;
-                float *restrict v = buf + k * P + 1;
-                const float *restrict mid = p + (int64_t)y * W;
-                for (int x = 0; x < W; x++) v[x] = mid[x];
-                if (y > 0) {
-                    const float *restrict up = p + (int64_t)(y - 1) * W;
-                    for (int x = 0; x < W; x++) v[x] += up[x];
+    const int64_t plane = (int64_t)H * W, cw = (int64_t)C * W;
+    float *recon = ring, *slope = ring + 4 * cw, *gs = ring + 8 * cw;
+    float *buf = ring + 20 * cw, *terms = buf + 5 * (W + 2);
+    const float gv = -0.5f * alpha * scale, l1 = (1.0f - alpha) * scale;
+#define RECON(y, c) (recon + ((y) % 4) * cw + (int64_t)(c) * W)
+#define SLOPE(y, c) (slope + ((y) % 4) * cw + (int64_t)(c) * W)
+#define GRAD(y, c) (gs + (((y) % 4) * (int64_t)C + (c)) * 3 * W)
+    for (int b = b0; b < b1; b++) {
+        const float *t = tgt + (int64_t)b * C * plane, *s = src + (int64_t)b * C * plane;
+        const float *d = disp + (int64_t)b * plane;
+        float *out = grad + (int64_t)b * plane;
+        double total = 0.0;
+        for (int i = 0; i < H + 2; i++) {
+            if (i < H)
+                for (int c = 0; c < C; c++)
+                    sample_row(s + c * plane + (int64_t)i * W, d + (int64_t)i * W, sign[b], W,
+                               RECON(i, c), SLOPE(i, c));
+            const int y = i - 1;
+            if (y >= 0 && y < H) {
+                const int ya = reflect_index(y - 1, H), yc = reflect_index(y + 1, H);
+                for (int c = 0; c < C; c++) {
+                    const float *tc = t + c * plane;
+                    ssim_columns(tc + (int64_t)ya * W, tc + (int64_t)y * W, tc + (int64_t)yc * W,
+                                 RECON(ya, c), RECON(y, c), RECON(yc, c), W, buf);
+                    float *g = GRAD(y, c);
+                    ssim_row(buf, tc + (int64_t)y * W, RECON(y, c), W, alpha, gv, g, g + W,
+                             g + 2 * W, terms);
+                    float row_total = 0.0f;  /* apart, so that ssim_row's loop vectorises */
+                    for (int x = 0; x < W; x++) row_total += terms[x];
+                    total += row_total;
                 }
-                if (y + 1 < H) {
-                    const float *restrict down = p + (int64_t)(y + 1) * W;
-                    for (int x = 0; x < W; x++) v[x] += down[x];
-                }
-                if (y == 1) for (int x = 0; x < W; x++) v[x] += p[x];
-                if (y == H - 2) {
-                    const float *restrict last = p + (int64_t)(H - 1) * W;
-                    for (int x = 0; x < W; x++) v[x] += last[x];
-                }
-                v[-1] = 0.0f;
-                v[W] = 0.0f;
             }
-            const float *restrict t = tgt + base + (int64_t)y * W;
-            const float *restrict v = recon + base + (int64_t)y * W;
-            const float *restrict q = slope + base + (int64_t)y * W;
-            const float *restrict sm = buf, *restrict syy = buf + P, *restrict sxy = buf + 2 * P;
-            for (int x = 0; x < W; x++) {
-                const float hm = sm[x] + sm[x + 1] + sm[x + 2];
-                const float hyy = syy[x] + syy[x + 1] + syy[x + 2];
-                const float hxy = sxy[x] + sxy[x + 1] + sxy[x + 2];
-                const float diff = v[x] - t[x];
-                const float sgn = diff > 0.0f ? 1.0f : diff < 0.0f ? -1.0f : 0.0f;
-                const float dr = (hm + 2 * v[x] * hyy + t[x] * hxy) * ninth + l1 * sgn;
-                out[x] += q[x] * dr;
-            }
-            /* columns 1 and W - 2 also receive the padding's copies of columns 0 and W - 1 */
-            const int fold[2] = {1, W - 2}, from[2] = {1, W};
-            for (int i = 0; i < 2; i++) {
-                const int x = fold[i], f = from[i];
-                out[x] += q[x] * (sm[f] + 2 * v[x] * syy[f] + t[x] * sxy[f]) * ninth;
+            const int z = i - 2;
+            if (z >= 0) {
+                float *o = out + (int64_t)z * W;
+                for (int x = 0; x < W; x++) o[x] = 0.0f;
+                for (int c = 0; c < C; c++) {
+                    /* the rows the padding copied: row 1 is row -1's, row H - 2 row H's */
+                    const float *extra = z == 1 && z == H - 2 ? NULL
+                                         : z == 1 ? GRAD(0, c) : z == H - 2 ? GRAD(H - 1, c)
+                                         : NULL;
+                    gradient_row(z > 0 ? GRAD(z - 1, c) : NULL, GRAD(z, c),
+                                 z + 1 < H ? GRAD(z + 1, c) : NULL, extra,
+                                 t + c * plane + (int64_t)z * W, RECON(z, c), SLOPE(z, c), W,
+                                 l1, o, buf);
+                    if (z == 1 && z == H - 2)  /* H = 3: both copies */
+                        gradient_row(GRAD(0, c), GRAD(H - 1, c), NULL, NULL,
+                                     t + c * plane + (int64_t)z * W, RECON(z, c), SLOPE(z, c),
+                                     W, 0.0f, o, buf);
+                }
             }
         }
+        sums[b] = total;
     }
+#undef RECON
+#undef SLOPE
+#undef GRAD
 }
 
 /* berHu (revlight.losses.berhu) of n predictions against their targets, valid where the
