@@ -771,6 +771,20 @@ void rl_correlation_backward(const float *left, const float *right, const float 
     }
 }
 
+/* The warp's taps at position p of a row of W: columns i and j = i + 1 (W - 1 at most) with
+ * weight w of j, i = floor(p) clamped to 0..top = W - 2 (so p = W - 1 reads the last column
+ * exactly); 0 where p is outside [0, W - 1]. */
+static inline int warp_taps(float p, int W, int top, int *i, int *j, float *w)
+{
+    if (!(p >= 0.0f && p <= (float)(W - 1))) return 0;
+    float l = floorf(p);
+    l = l < 0.0f ? 0.0f : l > (float)top ? (float)top : l;
+    *w = p - l;
+    *i = (int)l;
+    *j = *i + 1 < W ? *i + 1 : W - 1;
+    return 1;
+}
+
 /* monoResMatch's warp (revlight.completion.monoresmatch.sample_horizontal) of channels-last
  * features for rows y0..y1-1 of one image: out[y, x, :] = f[y, l, :] + w (f[y, l + 1, :] -
  * f[y, l, :]) at the position p = x + offset[y, x], l = floor(p) clamped to 0..W - 2 (the
@@ -783,16 +797,13 @@ void rl_warp_last(const float *features, const float *offset, int H, int W, int 
     for (int y = y0; y < y1; y++) {
         const float *row = features + (int64_t)y * W * C;
         for (int x = 0; x < W; x++) {
-            const float p = (float)x + offset[(int64_t)y * W + x];
             float *restrict o = out + ((int64_t)y * W + x) * C;
-            if (!(p >= 0.0f && p <= (float)(W - 1))) {
+            int i, j;
+            float w;
+            if (!warp_taps((float)x + offset[(int64_t)y * W + x], W, top, &i, &j, &w)) {
                 for (int c = 0; c < C; c++) o[c] = 0.0f;
                 continue;
             }
-            float l = floorf(p);
-            l = l < 0.0f ? 0.0f : l > (float)top ? (float)top : l;
-            const float w = p - l;
-            const int i = (int)l, j = i + 1 < W ? i + 1 : W - 1;
             const float *restrict a = row + (int64_t)i * C, *restrict b = row + (int64_t)j * C;
             for (int c = 0; c < C; c++) o[c] = a[c] + w * (b[c] - a[c]);
         }
@@ -1108,15 +1119,12 @@ void rl_warp_last_backward(const float *features, const float *offset, const flo
         float *grow = grad_features + (int64_t)y * W * C;
         for (int64_t k = 0; k < (int64_t)W * C; k++) grow[k] = 0.0f;
         for (int x = 0; x < W; x++) {
-            const float p = (float)x + offset[(int64_t)y * W + x];
-            if (!(p >= 0.0f && p <= (float)(W - 1))) {
+            int i, j;
+            float w;
+            if (!warp_taps((float)x + offset[(int64_t)y * W + x], W, top, &i, &j, &w)) {
                 grad_offset[(int64_t)y * W + x] = 0.0f;
                 continue;
             }
-            float l = floorf(p);
-            l = l < 0.0f ? 0.0f : l > (float)top ? (float)top : l;
-            const float w = p - l;
-            const int i = (int)l, j = i + 1 < W ? i + 1 : W - 1;
             const float *restrict a = row + (int64_t)i * C, *restrict b = row + (int64_t)j * C;
             const float *restrict gp = g + ((int64_t)y * W + x) * C;
             if (i != j) spread(gp, 1.0f - w, w, C, grow + (int64_t)i * C, grow + (int64_t)j * C);

@@ -478,45 +478,34 @@ def test_correlation_equals_the_torch_one_with_its_gradients(shape, shifts, layo
         torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-6)
 
 
-def test_warp_equals_the_torch_one_in_inference():
+@pytest.mark.parametrize("width", [1, 2, 9, 33])
+def test_warp_equals_the_torch_one_with_its_gradients(width):
     from revlight.completion.monoresmatch import sample_horizontal
 
     g = torch.Generator().manual_seed(4)
-    for width in (1, 2, 9, 33):
-        features = torch.randn(2, 5, 4, width, generator=g).contiguous(
-            memory_format=torch.channels_last)
-        offset = (torch.rand(2, 1, 4, width, generator=g) - 0.5) * 2 * width
-        offset[0, 0, 0, 0] = width - 1  # the last column exactly
-        offset[0, 0, 1] = -torch.arange(width).float()  # column 0 exactly
-        offset[1, 0, 0] = 0.5 - torch.arange(width).float()  # just inside, every pixel
-        expected = sample_horizontal(features, offset, native=False)
-        with torch.no_grad():
-            got = sample_horizontal(features, offset, native=True)
-        assert torch.equal(got, expected), width
-        assert got.is_contiguous(memory_format=torch.channels_last)
-
-
-def test_warp_gradients_equal_the_torch_ones():
-    from revlight.completion.monoresmatch import sample_horizontal
-
-    g = torch.Generator().manual_seed(5)
-    for width in (1, 2, 9, 33):
-        features = torch.randn(2, 5, 4, width, generator=g).contiguous(
-            memory_format=torch.channels_last)
-        offset = (torch.rand(2, 1, 4, width, generator=g) - 0.5) * 2.4 * width
-        offset[0, 0, 0, 0] = width - 1  # the last column exactly
-        upstream = torch.randn(2, 5, 4, width, generator=g)
-        results = []
-        for native in (False, True):
-            f, o = features.clone().requires_grad_(), offset.clone().requires_grad_()
-            out = sample_horizontal(f, o, native=native)
-            (out * upstream).sum().backward()
-            results.append((out.detach(), f.grad, o.grad))
-        (expected, *grads), (got, *native_grads) = results
-        assert torch.equal(got, expected), width
-        assert native_grads[0].is_contiguous(memory_format=torch.channels_last)
-        for a, b in zip(native_grads, grads):
-            torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-6)
+    features = torch.randn(2, 5, 4, width, generator=g).contiguous(
+        memory_format=torch.channels_last)
+    offset = (torch.rand(2, 1, 4, width, generator=g) - 0.5) * 2.4 * width
+    offset[0, 0, 0, 0] = width - 1  # the last column exactly
+    offset[0, 0, 1] = -torch.arange(width).float()  # column 0 exactly
+    offset[1, 0, 0] = 0.5 - torch.arange(width).float()  # just inside, every pixel
+    expected = sample_horizontal(features, offset, native=False)
+    with torch.no_grad():  # inference
+        got = sample_horizontal(features, offset, native=True)
+    assert torch.equal(got, expected)
+    assert got.is_contiguous(memory_format=torch.channels_last)
+    upstream = torch.randn(2, 5, 4, width, generator=g)
+    results = []
+    for native_on in (False, True):  # training
+        f, o = features.clone().requires_grad_(), offset.clone().requires_grad_()
+        out = sample_horizontal(f, o, native=native_on)
+        (out * upstream).sum().backward()
+        results.append((out.detach(), f.grad, o.grad))
+    (expected, *grads), (got, *native_grads) = results
+    assert torch.equal(got, expected)
+    assert native_grads[0].is_contiguous(memory_format=torch.channels_last)
+    for a, b in zip(native_grads, grads):
+        torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-6)
 
 
 def test_correlation_backward_reads_a_channels_last_gradient_as_a_channels_first_one():
