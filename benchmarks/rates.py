@@ -15,6 +15,9 @@ Rows, at the main job's sizes (the synthetic data, ``data=synth``):
   0.25, backward, Adam: what ``task=train_mcn`` runs a step, in the layout it trains in
   (``--layout``: channels-last weights on the CPU, ``task.channels_last``, or
   channels-first);
+- ``MCN train step, channels-last, torch.compile`` (with ``--compile``): the same step with
+  ``MCNModule.losses`` (the network and the losses) through ``torch.compile`` (revlight's
+  native kernels step aside while it traces, so it compiles the torch code);
 - ``MCN network alone``: the same network's forward and backward with a plain loss (the
   mean absolute values of its outputs): what its convolutions reach without the loss terms;
 - ``consensus``: the N = 50 inferences of one view of one 128 x 384 frame, 10 at a time, as
@@ -29,6 +32,7 @@ Rows, at the main job's sizes (the synthetic data, ``data=synth``):
 from __future__ import annotations
 
 import statistics
+import time
 from collections.abc import Callable
 
 import torch
@@ -84,19 +88,27 @@ def frames(size: dict, batch: int, generator: torch.Generator, key: str = "frame
             "proxy": proxy(), "proxy_right": proxy()}
 
 
-def mcn_step(size: dict, channels_last: bool) -> Callable[[], None]:
+def mcn_step(size: dict, channels_last: bool, compiled: bool = False) -> Callable[[], None]:
+    """The MCN's training step; ``compiled``: its forward and losses through
+    ``torch.compile`` (compiled here, its seconds printed)."""
     torch.manual_seed(0)
     module = MCNModule({"name": "monoresmatch", "width": size["width"]},
                        channels_last=channels_last)
     module.layout()
     batch = frames(size, 2, torch.Generator().manual_seed(0), "mcn_crop")
     optimizer = build_optimizer(module.parameters(), None, 1e-4)
+    losses = torch.compile(module.losses) if compiled else module.losses
 
     def step() -> None:
         optimizer.zero_grad()
-        module.losses(batch)["loss"].backward()
+        losses(batch)["loss"].backward()
         optimizer.step()
 
+    if compiled:
+        start = time.perf_counter()
+        step()
+        print(f"[torch.compile of the MCN step: {time.perf_counter() - start:.0f} s]",
+              flush=True)
     return step
 
 
@@ -131,7 +143,8 @@ def consensus_view(size: dict) -> Callable[[], None]:
     return infer
 
 
-def measure(size: dict, runs: int, layouts: list[str], rounds: int = 1) -> list[tuple]:
+def measure(size: dict, runs: int, layouts: list[str], rounds: int = 1,
+            compiled: bool = False) -> list[tuple]:
     """Rows (what, size, GFLOP, seconds: the median over ``rounds``); the first is the
     reference."""
     h, w = size["frame"]
@@ -141,11 +154,18 @@ def measure(size: dict, runs: int, layouts: list[str], rounds: int = 1) -> list[
     for layout in layouts:
         jobs.append((f"MCN train step, {layout}", f"B2, {mh} x {mw}, width {size['width']}",
                      mcn_step(size, layout == "channels-last"), runs))
+    if compiled:
+        jobs.append(("MCN train step, channels-last, torch.compile",
+                     f"B2, {mh} x {mw}, width {size['width']}",
+                     mcn_step(size, True, compiled=True), runs))
     jobs.append(("MCN network alone, channels-last", f"B2, {mh} x {mw}, width {size['width']}",
                  mcn_network_step(size), runs))
     jobs.append((f"consensus, N = {size['n']}", f"one view, {h} x {w}, batch {size['batch']}",
                  consensus_view(size), 1))
-    flops = [counted(fn) for _, _, fn, _ in jobs]
+    # the compiled step's work is the eager step's (the counter sees no compiled kernels)
+    flops = [counted(fn) if "torch.compile" not in what else None
+             for what, _, fn, _ in jobs]
+    flops = [f if f is not None else flops[1] for f in flops]
     seconds: list[list[float]] = [[] for _ in jobs]
     for r in range(rounds):  # every row once a round, so that a slow spell hits them all
         for (what, _, fn, count), gflop, times in zip(jobs, flops, seconds):
@@ -169,12 +189,14 @@ def main(argv: list[str] | None = None) -> None:
                         help="times every row is measured, in turn; the table gives medians")
     parser.add_argument("--layout", choices=("both", "channels-last", "channels-first"),
                         default="both", help="the MCN training step's layout(s)")
+    parser.add_argument("--compile", action="store_true",
+                        help="a row of the MCN step through torch.compile (minutes to compile)")
     args = parser.parse_args(argv)
     smoke = apply_smoke(args, runs=1)
     set_threads(args.threads)
     layouts = ["channels-last", "channels-first"] if args.layout == "both" else [args.layout]
     rows = measure(SMOKE_SIZES if smoke else SIZES, args.runs, layouts,
-                   1 if smoke else args.rounds)
+                   1 if smoke else args.rounds, args.compile)
     reference = rows[0][2] / rows[0][3]
     print(f"\ntorch {torch.__version__}, {torch.get_num_threads()} threads\n")
     print(markdown_table(

@@ -1,5 +1,5 @@
-"""Native CPU kernels for BM, WILD and SGM: ``kernels.c``, compiled on first use, called by
-ctypes.
+"""Native CPU kernels for BM, WILD, SGM and the MCN: ``kernels.c``, compiled on first use,
+called by ctypes.
 
 The hot loops of the BMVC 2017 program that BM/W reproduces (the census cost volume, both
 views' winner-take-all, the second local minimum, APKR's window sums and the DSM
@@ -14,6 +14,12 @@ costs computed where the passes need them, and its winner-take-all, sub-pixel fi
 in C too: the torch code's float32 operations in its order, so the same volume and
 disparities bit for bit with integer penalties (with ``adaptive_p2`` or non-integer ones
 the directions' sums are added in another order).
+
+The MCN (:mod:`revlight.completion.monoresmatch`) runs its refinement's correlation and
+warps in C, forward and backward, and its training losses (:mod:`revlight.losses`: the
+reconstruction with SSIM, berHu, the authors' smoothness) compute their value and the
+gradient with respect to the disparity in one call each: the torch code's formulas, the same
+numbers up to the order of float sums (``tests/native/test_native_losses.py``).
 
 The source is compiled once per machine with the C compiler found as ``$CC``, ``cc``, ``gcc``
 or ``clang`` (the one torch.compile needs too), ``-O3 -march=native`` without fast-math, into
@@ -181,12 +187,14 @@ def use(native: bool | str, *tensors: Tensor) -> bool:
 
     ``False``: no. ``"auto"``: where every tensor is on the CPU and the kernels load (a
     warning, once, when they do not). ``True``: as ``"auto"``, but an error when they cannot.
+    Never while ``torch.compile`` traces: the compiler sees the torch code, which it can
+    fuse, rather than calls it cannot look into.
 
     Raises:
         RuntimeError: ``native=True`` and a tensor is not on the CPU, or no kernels.
     """
     check_native(native)
-    if native is False:
+    if native is False or torch.compiler.is_compiling():
         return False
     if any(t.device.type != "cpu" for t in tensors):
         if native is True:
