@@ -131,7 +131,7 @@ def distill(cfg: Any) -> dict[str, dict[str, float]] | None:
         raise ValueError("task=distill needs consensus settings (consensus=arc, rc, ac, r, plain)")
     net = load_completion(cfg.ckpt)
     consensus = build_from_config("consensus", cfg.consensus)
-    right = bool(cfg.task.get("right", False))
+    right = bool(cfg.task.right)
     labels = {"proxies": str(proxies)}
     if right:
         folder = cfg.task.get("proxies_right")
@@ -143,10 +143,10 @@ def distill(cfg: Any) -> dict[str, dict[str, float]] | None:
     dataset = dataset_from_config(cfg.data, **labels)
     module = DistillModule(net, consensus, out, bool(cfg.task.save_variance),
                            bool(cfg.task.overwrite), int(cfg.seed), right,
-                           bool(cfg.task.get("right_mirror", False)),
-                           bool(cfg.task.get("channels_last", True)),
+                           bool(cfg.task.right_mirror),
+                           bool(cfg.task.channels_last),
                            viz=(viz_scale(cfg), float(cfg.consensus.get("gamma") or float("inf")))
-                           if cfg.task.get("save_viz", False) else None)
+                           if cfg.task.save_viz else None)
     trainer, _, _ = predict_frames(cfg, module, dataset, out, "distill", int(cfg.task.num_workers))
     if not trainer.is_global_zero:
         return None

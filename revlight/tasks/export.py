@@ -69,14 +69,14 @@ def export(cfg: Any) -> dict[str, Any]:
     model = load_model(cfg).cpu().eval()
     multiple = int(getattr(model, "multiple", 64))
     size = (_round_up(cfg.task.height, multiple), _round_up(cfg.task.width, multiple))
-    generator = torch.Generator().manual_seed(int(cfg.get("seed", 0)))
+    generator = torch.Generator().manual_seed(int(cfg.seed))
     left, right = (torch.rand(int(cfg.task.batch), 3, *size, generator=generator) for _ in "lr")
     path = out / f"model.{FORMATS[fmt]}"
     if fmt == "torchscript":
         export_torchscript(model, path, (left, right), check_trace=False)
     else:
         try:
-            export_onnx(model, path, (left, right), dynamic=bool(cfg.task.get("dynamic", False)))
+            export_onnx(model, path, (left, right), dynamic=bool(cfg.task.dynamic))
         except ModuleNotFoundError:
             raise
         except Exception as exc:  # the exporter's own error, whatever its type
@@ -84,7 +84,7 @@ def export(cfg: Any) -> dict[str, Any]:
                 f"ONNX export of {type(model).__name__} failed ({type(exc).__name__}: "
                 f"{str(exc).splitlines()[0][:300]}); task.format=torchscript exports every "
                 f"backbone") from exc
-    dynamic = fmt == "onnx" and bool(cfg.task.get("dynamic", False))
+    dynamic = fmt == "onnx" and bool(cfg.task.dynamic)
     record: dict[str, Any] = {"file": str(path), "format": fmt, "network": type(model).__name__,
                               "input": [int(cfg.task.batch), 3, *size], "dynamic": dynamic,
                               "max_abs_diff": None}

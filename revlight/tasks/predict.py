@@ -101,7 +101,7 @@ def predict(cfg: Any) -> dict[str, Any] | None:
 
         frames = dataset_from_config(cfg.data)
     module = PredictModule(model, out, bool(cfg.task.save_viz), bool(cfg.task.overwrite),
-                           viz_scale(cfg, model), str(cfg.task.get("format", "png")))
+                           viz_scale(cfg, model), str(cfg.task.format))
     trainer, _, (written, kept) = predict_frames(cfg, module, frames, out, "predict")
     if not trainer.is_global_zero:
         return None

@@ -17,7 +17,7 @@ def synth(cfg: Any) -> str:
     d = cfg.data
     root = write_synth(d.root, n_train=d.n_train, n_test=d.n_test, seed=d.seed,
                        height=d.height, width=d.width, overwrite=bool(cfg.task.overwrite),
-                       textures=d.get("textures", "mixed"))
+                       textures=d.textures)
     print(f"synthetic dataset: {root} ({d.n_train} training, {d.n_test} testing frames, "
           f"{d.height}x{d.width})")
     return str(root)

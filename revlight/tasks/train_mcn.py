@@ -54,7 +54,7 @@ def train_mcn(cfg: Any) -> dict[str, Any]:
     if cfg.get("completion") is None:
         raise ValueError("task=train_mcn needs a completion network (completion=monoresmatch)")
     t = cfg.task
-    views = str(t.get("views", "mirror"))
+    views = str(t.views)
     if views not in VIEWS:
         raise ValueError(f"task.views must be one of {', '.join(VIEWS)}, got {views!r}")
     proxies_right = t.get("proxies_right")
@@ -78,10 +78,10 @@ def train_mcn(cfg: Any) -> dict[str, Any]:
         p=float(t.p), random_sampling=bool(t.random_sampling), lr=float(t.lr),
         lr_shares=tuple(float(m) for m in t.lr_shares), lr_factor=float(t.lr_factor),
         photo_weight=float(t.photo_weight), smooth_weight=float(t.smooth_weight),
-        berhu_max=str(t.get("berhu_max", "all")), smoothness=str(t.get("smoothness", "raw")),
-        right_proxy=bool(t.get("right_proxy", True)), val_p=float(t.val_p), size=size,
+        berhu_max=str(t.berhu_max), smoothness=str(t.smoothness),
+        right_proxy=bool(t.right_proxy), val_p=float(t.val_p), size=size,
         optimizer=container(cfg.get("optimizer")), scheduler=container(cfg.get("scheduler")),
-        channels_last=bool(t.get("channels_last", True)),
+        channels_last=bool(t.channels_last),
     )
     load_initial_weights(module.net, cfg.get("init_ckpt"), "completion network",
                          cfg.completion.name, "net.")
