@@ -65,6 +65,7 @@ LAYERS: dict[str, dict[str, float]] = {
         "revlight._hydra": 3.0,  # plugins' conf/ folders on Hydra's search path
         "revlight.app": 3.1,  # compose a config, run a task by name
         "revlight.tasks.pipeline": 3.2,  # runs the other tasks through the app
+        "revlight.experiments": 3.2,  # the experiments' table, from their composed configs
         "revlight.__main__": 3.3,
     },
 }

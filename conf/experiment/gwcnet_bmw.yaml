@@ -2,10 +2,6 @@
 # Table 3, GWCNet trained on BM/W proxies.
 defaults:
   - /base/experiment
+  - /recipe/bmw
   - override /backbone: gwcnet
-  - override /matcher: bm
-  - override /filter: wild
 experiment_name: gwcnet_bmw
-task:
-  stages: [proxies, train_stereo, evaluate]
-  supervision: proxies

@@ -2,8 +2,6 @@
 # Table 3, GWCNet trained on projected LiDAR points.
 defaults:
   - /base/experiment
+  - /recipe/lidar
   - override /backbone: gwcnet
 experiment_name: gwcnet_lidar
-task:
-  stages: [train_stereo, evaluate]
-  supervision: lidar

@@ -2,8 +2,6 @@
 # Table 3, GWCNet trained on PHOTO: self-supervised by image reconstruction.
 defaults:
   - /base/experiment
+  - /recipe/photo
   - override /backbone: gwcnet
 experiment_name: gwcnet_photo
-task:
-  stages: [train_stereo, evaluate]
-  supervision: photo

@@ -2,10 +2,6 @@
 # Table 3, GWCNet trained on SGM/L proxies.
 defaults:
   - /base/experiment
+  - /recipe/sgml
   - override /backbone: gwcnet
-  - override /matcher: sgm
-  - override /filter: lrc
 experiment_name: gwcnet_sgml
-task:
-  stages: [proxies, train_stereo, evaluate]
-  supervision: proxies

@@ -2,10 +2,6 @@
 # Table 3, iResNet trained on BM/W proxies.
 defaults:
   - /base/experiment
+  - /recipe/bmw
   - override /backbone: iresnet
-  - override /matcher: bm
-  - override /filter: wild
 experiment_name: iresnet_bmw
-task:
-  stages: [proxies, train_stereo, evaluate]
-  supervision: proxies

@@ -2,8 +2,6 @@
 # Table 3, iResNet trained on projected LiDAR points.
 defaults:
   - /base/experiment
+  - /recipe/lidar
   - override /backbone: iresnet
 experiment_name: iresnet_lidar
-task:
-  stages: [train_stereo, evaluate]
-  supervision: lidar

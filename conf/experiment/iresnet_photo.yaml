@@ -2,8 +2,6 @@
 # Table 3, iResNet trained on PHOTO: self-supervised by image reconstruction.
 defaults:
   - /base/experiment
+  - /recipe/photo
   - override /backbone: iresnet
 experiment_name: iresnet_photo
-task:
-  stages: [train_stereo, evaluate]
-  supervision: photo

@@ -2,10 +2,6 @@
 # Table 3, iResNet trained on SGM/L proxies.
 defaults:
   - /base/experiment
+  - /recipe/sgml
   - override /backbone: iresnet
-  - override /matcher: sgm
-  - override /filter: lrc
 experiment_name: iresnet_sgml
-task:
-  stages: [proxies, train_stereo, evaluate]
-  supervision: proxies

@@ -2,8 +2,7 @@
 # Table 1, MCN-BM/W: plain MCN: trained and run on all of D', one inference.
 defaults:
   - /base/experiment
-  - override /matcher: bm
-  - override /filter: wild
+  - /recipe/mcn_bmw
   - override /consensus: plain
 experiment_name: mcn_bmw
 task:

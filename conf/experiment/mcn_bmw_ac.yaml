@@ -2,8 +2,7 @@
 # Table 1, MCN-BM/W-AC: augmentation and consensus over all of D' (AC).
 defaults:
   - /base/experiment
-  - override /matcher: bm
-  - override /filter: wild
+  - /recipe/mcn_bmw
   - override /consensus: ac
 experiment_name: mcn_bmw_ac
 task:

@@ -2,8 +2,7 @@
 # Table 1, MCN-BM/W-R: one inference from a random subset (R).
 defaults:
   - /base/experiment
-  - override /matcher: bm
-  - override /filter: wild
+  - /recipe/mcn_bmw
   - override /consensus: r
 experiment_name: mcn_bmw_r
 task:

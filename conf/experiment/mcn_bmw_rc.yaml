@@ -2,8 +2,7 @@
 # Table 1, MCN-BM/W-RC: random sampling and consensus (RC).
 defaults:
   - /base/experiment
-  - override /matcher: bm
-  - override /filter: wild
+  - /recipe/mcn_bmw
   - override /consensus: rc
 experiment_name: mcn_bmw_rc
 task:

@@ -2,8 +2,7 @@
 # Table 1, MCN-SGM/L: plain MCN: trained and run on all of D', one inference.
 defaults:
   - /base/experiment
-  - override /matcher: sgm
-  - override /filter: lrc
+  - /recipe/mcn_sgml
   - override /consensus: plain
 experiment_name: mcn_sgml
 task:

@@ -2,8 +2,7 @@
 # Table 1, MCN-SGM/L-AC: augmentation and consensus over all of D' (AC).
 defaults:
   - /base/experiment
-  - override /matcher: sgm
-  - override /filter: lrc
+  - /recipe/mcn_sgml
   - override /consensus: ac
 experiment_name: mcn_sgml_ac
 task:

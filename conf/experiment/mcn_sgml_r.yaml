@@ -2,11 +2,8 @@
 # Table 1, MCN-SGM/L-R: one inference from a random subset (R).
 defaults:
   - /base/experiment
-  - override /matcher: sgm
-  - override /filter: lrc
+  - /recipe/mcn_sgml
   - override /consensus: r
 experiment_name: mcn_sgml_r
 task:
   stages: [proxies, train_mcn, test_proxies, test_distill]  # the MCN trained on data, run on the test data
-consensus:
-  p: 0.005  # 1/200 input points for SGM/L proxies

@@ -2,10 +2,6 @@
 # Table 3, PSMNet trained on BM/W proxies. Paper (KITTI 2015): D1-all 7.03%.
 defaults:
   - /base/experiment
+  - /recipe/bmw
   - override /backbone: psmnet
-  - override /matcher: bm
-  - override /filter: wild
 experiment_name: psmnet_bmw
-task:
-  stages: [proxies, train_stereo, evaluate]
-  supervision: proxies

@@ -2,11 +2,6 @@
 # Table 3, PSMNet trained on MCN-BM/W-R proxies.
 defaults:
   - /base/experiment
+  - /recipe/mcn_bmw_r
   - override /backbone: psmnet
-  - override /matcher: bm
-  - override /filter: wild
-  - override /consensus: r
 experiment_name: psmnet_mcn_bmw_r
-task:
-  stages: [proxies, train_mcn, distill, train_stereo, evaluate]
-  supervision: consensus

@@ -2,8 +2,6 @@
 # Table 3, PSMNet trained on PHOTO: self-supervised by image reconstruction.
 defaults:
   - /base/experiment
+  - /recipe/photo
   - override /backbone: psmnet
 experiment_name: psmnet_photo
-task:
-  stages: [train_stereo, evaluate]
-  supervision: photo

@@ -2,10 +2,6 @@
 # Table 3, PSMNet trained on SGM/L proxies. Paper (KITTI 2015): D1-all 5.61%.
 defaults:
   - /base/experiment
+  - /recipe/sgml
   - override /backbone: psmnet
-  - override /matcher: sgm
-  - override /filter: lrc
 experiment_name: psmnet_sgml
-task:
-  stages: [proxies, train_stereo, evaluate]
-  supervision: proxies

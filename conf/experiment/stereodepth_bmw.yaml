@@ -2,10 +2,6 @@
 # Table 3, Stereodepth trained on BM/W proxies.
 defaults:
   - /base/experiment
+  - /recipe/bmw
   - override /backbone: stereodepth
-  - override /matcher: bm
-  - override /filter: wild
 experiment_name: stereodepth_bmw
-task:
-  stages: [proxies, train_stereo, evaluate]
-  supervision: proxies

@@ -2,8 +2,6 @@
 # Table 3, Stereodepth trained on projected LiDAR points.
 defaults:
   - /base/experiment
+  - /recipe/lidar
   - override /backbone: stereodepth
 experiment_name: stereodepth_lidar
-task:
-  stages: [train_stereo, evaluate]
-  supervision: lidar

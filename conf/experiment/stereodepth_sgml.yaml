@@ -2,10 +2,6 @@
 # Table 3, Stereodepth trained on SGM/L proxies.
 defaults:
   - /base/experiment
+  - /recipe/sgml
   - override /backbone: stereodepth
-  - override /matcher: sgm
-  - override /filter: lrc
 experiment_name: stereodepth_sgml
-task:
-  stages: [proxies, train_stereo, evaluate]
-  supervision: proxies

@@ -2,12 +2,6 @@
 # Table 3, Stereodepth trained on SGM/L proxies with hole filling.
 defaults:
   - /base/experiment
+  - /recipe/sgml_holefill
   - override /backbone: stereodepth
-  - override /matcher: sgm
-  - override /filter: lrc
 experiment_name: stereodepth_sgml_holefill
-task:
-  stages: [proxies, train_stereo, evaluate]
-  supervision: proxies
-proxy:
-  holefill: true  # dense proxies

@@ -15,8 +15,8 @@ from revlight.loggers import build_logger
 from revlight.registry import KINDS, check_arguments, registry
 
 CONF = Path(__file__).resolve().parents[2] / "conf"
-NOT_KINDS = {"trainer", "logger", "experiment", "data", "callbacks", "optimizer", "scheduler",
-             "schedule"}
+NOT_KINDS = {"trainer", "logger", "experiment", "recipe", "data", "callbacks", "optimizer",
+             "scheduler", "schedule"}
 #: Folders of conf/ that hold what a group's options share, not options (tests/conf/test_bases.py).
 BASES = {"base"}
 
@@ -55,8 +55,13 @@ def test_option_composes_and_names_a_component(group, option, tmp_path):
                                                                    if k != "root"}
         OmegaConf.to_container(cfg, resolve=True)
         return
-    override = f"+{group}={option}" if group == "experiment" else f"{group}={option}"
+    override = f"+{group}={option}" if group in ("experiment", "recipe") else f"{group}={option}"
     cfg = revlight.compose([override, f"output_dir={tmp_path}"])
+    if group == "recipe":  # a global delta of an experiment: the stages and what they learn
+        assert cfg.task.stages and cfg.task.supervision in ("proxies", "consensus", "lidar",
+                                                            "photo")
+        OmegaConf.to_container(cfg, resolve=True)
+        return
     if group == "experiment":  # a global delta: it names itself and runs the pipeline
         assert cfg.experiment_name == option and cfg.task.name == "pipeline"
         OmegaConf.to_container(cfg, resolve=True)
