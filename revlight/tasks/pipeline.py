@@ -365,22 +365,11 @@ def wire(cfg: DictConfig, stages: list[str]) -> tuple[dict[str, DictConfig], dic
     return configs, wired
 
 
-def check_moved_keys(cfg: DictConfig) -> None:
-    """Refuse the keys that moved, naming where they went."""
-    moved = OmegaConf.select(cfg, "data.schedule")
-    if moved is not None:
-        example = next(iter(moved), "mcn_steps") if isinstance(moved, DictConfig) else "mcn_steps"
-        raise ValueError(f"data.schedule is now the schedule group: write schedule.{example}=... "
-                         f"instead of data.schedule.{example}=... (schedule=paper, synth, "
-                         f"kitti_raw picks a whole schedule; conf/schedule/)")
-
-
 def pipeline(cfg: Any) -> dict[str, Any]:
     """The task: run ``task.stages`` in order, reusing finished ones."""
     from revlight.app import run
     from revlight.metrics import metrics_table
 
-    check_moved_keys(cfg)
     out = output_dir(cfg)
     cache = Path(cfg.task.get("cache_dir") or out)
     cache.mkdir(parents=True, exist_ok=True)

@@ -207,16 +207,3 @@ def test_the_command_line_picks_another_schedule_and_sets_its_keys():
     assert settings["train_stereo"]["trainer"]["max_steps"] == 7
     assert settings["train_mcn"]["trainer"]["max_steps"] == 2000  # synth's
     assert settings["train_mcn"]["task"]["crop"] == [128, 192]
-
-
-def test_the_old_schedule_path_is_refused_with_the_new_one():
-    from hydra.errors import ConfigCompositionException
-
-    with pytest.raises(ConfigCompositionException, match="data.schedule"):
-        revlight.compose(["task=pipeline", "data.schedule.mcn_steps=1"])
-    from revlight.app import run
-
-    cfg = revlight.compose(["task=pipeline", "+data.schedule.mcn_steps=1", "output_dir=/tmp/unused"])
-    with pytest.raises(ValueError, match=r"write schedule\.mcn_steps=\.\.\. instead of "
-                                         r"data\.schedule\.mcn_steps"):
-        run(cfg)
