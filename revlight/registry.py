@@ -8,7 +8,7 @@ only when built, so importing revlight never imports every model. Plugins regist
 
 The contract of every kind (what a component receives and returns, with shapes) is a
 :class:`Contract` written beside that kind (``revlight.matching.base.CONTRACT``, ...; where,
-:data:`revlight.builtins.CONTRACTS` says), imported when the kind's first component is built,
+:data:`revlight.catalog.CONTRACTS` says), imported when the kind's first component is built,
 and checked by :meth:`Registry.build` on the object it built.
 """
 
@@ -113,7 +113,7 @@ def instance_of(path: str) -> Callable[[Any], bool]:
 
 
 def _kinds() -> dict[str, str]:
-    from revlight.builtins import CONTRACTS
+    from revlight.catalog import CONTRACTS
 
     return CONTRACTS
 
@@ -164,7 +164,7 @@ class Registry:
         kind: the kind of component this registry holds (``"matcher"``, ...).
         contract: what its components receive and return (a :class:`Contract`, or where one
             is, ``"module:Attr"``, imported on the first build; default: the kind's own, from
-            :data:`revlight.builtins.CONTRACTS`); ``build`` checks results with it.
+            :data:`revlight.catalog.CONTRACTS`); ``build`` checks results with it.
         builtins: ``{name: "module:Attr"}`` listed now, imported when first built.
         hook: called with no argument before any lookup (the plugin loader uses it).
     """
@@ -408,7 +408,7 @@ def _autoload() -> None:
 
 
 def _make_registries() -> dict[str, Registry]:
-    from revlight.builtins import BUILTINS
+    from revlight.catalog import BUILTINS
 
     return {
         kind: Registry(kind, None, BUILTINS.get(kind, {}), hook=_autoload)

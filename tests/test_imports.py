@@ -30,7 +30,7 @@ LAYERS: dict[str, dict[str, float]] = {
         "revlight.metrics": 0.2,
         "revlight.viz": 0.2,
         "revlight.checkpoints": 0.2,
-        "revlight.builtins": 0.3,
+        "revlight.catalog": 0.3,
         "revlight.registry": 0.4,
         "revlight.plugins": 0.5,
         "revlight": 0.6,  # the package's facade: the registry's API, the rest lazily

@@ -1,4 +1,4 @@
-"""Middlebury v3 (MiddEval3) and ETH3D two-view: one folder per scene, PFM ground truth."""
+"""Middlebury v3 (MiddEval3): one folder per scene, PFM ground truth."""
 
 from __future__ import annotations
 
@@ -45,22 +45,3 @@ class Middlebury(StereoDataset):
                 weight=self.weight(scene.name),
             ))
         return frames
-
-
-class ETH3D(Middlebury):
-    """ETH3D two-view: ``<root>/two_view_training/<scene>/im0.png``, ``im1.png``,
-    ``calib.txt``, ground truth ``disp0GT.pfm`` and ``mask0nocc.png`` either in the scene
-    folder or in ``<root>/two_view_training_gt/<scene>/`` (as the archives unpack). Grey
-    images are read as three equal channels.
-    """
-
-    name = "eth3d"
-
-    default_split = "two_view_training"
-
-    def weight(self, scene: str) -> float:
-        return 1.0  # every scene alike (the authors' test/eth.py)
-
-    def gt_folder(self, scene: Path) -> Path:
-        separate = self.root / f"{self.split}_gt" / scene.name
-        return separate if separate.is_dir() else scene

@@ -42,13 +42,13 @@ BUILTINS: dict[str, dict[str, str]] = {
     },
     "dataset": {
         "drivingstereo": "revlight.data.datasets.drivingstereo:DrivingStereo",
-        "eth3d": "revlight.data.datasets.middlebury:ETH3D",
+        "eth3d": "revlight.data.datasets.eth3d:ETH3D",
         "folder": "revlight.data.datasets.folder:Folder",
         "kitti2012": "revlight.data.datasets.kitti:KITTI2012",
         "kitti2015": "revlight.data.datasets.kitti:KITTI2015",
         "kitti_raw": "revlight.data.datasets.kitti_raw:KITTIRaw",
         "middlebury": "revlight.data.datasets.middlebury:Middlebury",
-        "synth": "revlight.data.datasets.kitti:Synth",
+        "synth": "revlight.data.datasets.synth:Synth",
     },
     "filter": {
         "lrc": "revlight.filters.lrc:LeftRightCheck",
