@@ -227,23 +227,6 @@ def reconstruction_error(target: Tensor, reconstructed: Tensor, alpha: float = 0
     return (alpha * dssim + (1 - alpha) * l1).mean(1, keepdim=True)
 
 
-class _NativePhotometric(torch.autograd.Function):
-    """:func:`photometric` by :mod:`revlight.native`'s kernels: the loss and its gradient
-    with respect to the disparity in one call, the gradient kept for backward."""
-
-    @staticmethod
-    def forward(ctx: Any, target: Tensor, source: Tensor, disparity: Tensor, sign: Tensor,
-                alpha: float) -> Tensor:
-        value, grad = native_kernels.photometric(target, source, disparity, sign, alpha)
-        ctx.save_for_backward(grad)
-        return value
-
-    @staticmethod
-    def backward(ctx: Any, upstream: Tensor) -> tuple[None, None, Tensor, None, None]:
-        (grad,) = ctx.saved_tensors
-        return None, None, upstream * grad, None, None
-
-
 def photometric(target: Tensor, source: Tensor, disparity: Tensor, sign: Tensor | float = -1.0,
                 alpha: float = 0.85, native: bool | str = "auto") -> Tensor:
     """Mean reconstruction error of ``target`` from ``source`` warped by ``disparity``.
@@ -254,21 +237,18 @@ def photometric(target: Tensor, source: Tensor, disparity: Tensor, sign: Tensor 
         sign: -1 to sample the source at x - d (left target, right source), +1 for x + d; a
             B-tensor gives one sign per sample (mirrored pairs swap the direction).
         native: whether float32 CPU inputs whose images need no gradient (a training loss)
-            are computed, with the disparity's gradient, by :mod:`revlight.native`'s kernels
-            in three passes ("auto": where they compile; the same numbers up to float
-            rounding), or by the torch code here (false).
+            are computed, with the disparity's gradient, by :mod:`revlight.native`'s kernel
+            in one pass over each image's rows ("auto": where it compiles; the same numbers
+            up to float rounding), or by the torch code here (false).
     """
-    if (native is not False and torch.is_grad_enabled() and disparity.requires_grad
-            and not (target.requires_grad or source.requires_grad)
-            and target.dtype == source.dtype == disparity.dtype == torch.float32
-            and target.dim() == 4 and target.shape == source.shape
+    if (target.dim() == 4 and target.shape == source.shape and min(target.shape[2:]) >= 2
             and disparity.shape == (target.shape[0], 1, *target.shape[2:])
-            and min(target.shape[2:]) >= 2
-            and native_kernels.use(native, target, source, disparity)):
+            and _native_map(native, disparity, target, source)):
         signs = (sign.to(disparity).reshape(-1).expand(target.shape[0])
                  if isinstance(sign, Tensor) else disparity.new_full((target.shape[0],),
                                                                      float(sign)))
-        return _NativePhotometric.apply(target, source, disparity, signs.detach(), alpha)
+        return _NativeLoss.apply(native_kernels.photometric, disparity, target, source,
+                                 signs.detach(), alpha)
     if isinstance(sign, Tensor):
         shift = sign.to(disparity).view(-1, 1, 1, 1) * disparity
     else:

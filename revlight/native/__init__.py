@@ -843,14 +843,14 @@ def warp_channels_last(features: Tensor, offset: Tensor) -> Tensor:
     return out.permute(0, 3, 1, 2)
 
 
-def photometric(target: Tensor, source: Tensor, disparity: Tensor, sign: Tensor,
+def photometric(disparity: Tensor, target: Tensor, source: Tensor, sign: Tensor,
                 alpha: float) -> tuple[Tensor, Tensor]:
     """:func:`revlight.losses.photometric` of float32 images and its gradient with respect
     to the disparity.
 
     Args:
-        target, source: B x C x H x W float32 images, H and W at least 2.
         disparity: B x 1 x H x W float32.
+        target, source: B x C x H x W float32 images, H and W at least 2.
         sign: B float32 signs: the source is sampled at x + sign * disparity.
         alpha: the SSIM term's weight.
 
