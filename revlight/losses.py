@@ -284,7 +284,7 @@ def edge_aware_smoothness_raw(disparity: Tensor, image: Tensor,
     if (image.dim() == 4 and image.shape[0] == disparity.shape[0]
             and image.shape[2:] == disparity.shape[2:] and _native_map(native, disparity, image)):
         return _NativeLoss.apply(native_kernels.smoothness_raw, disparity,
-                                 _smoothness_weights(image))
+                                 _remembered_weights(image))
     wx, wy = _smoothness_weights(image)
     return (_gx(disparity) * wx + _gy(disparity) * wy).abs().mean()
 
@@ -303,18 +303,21 @@ _last_weights: list[tuple[Tensor, int, tuple[Tensor, Tensor]]] = []
 
 
 def _smoothness_weights(image: Tensor) -> tuple[Tensor, Tensor]:
-    """``exp(-mean_c |gx(image)|)`` and the same of gy, B x 1 x H x W; those of an image that
-    needs no gradient are remembered for the next call (a training step's maps share their
-    image)."""
-    if image.requires_grad and torch.is_grad_enabled():
-        return (torch.exp(-_gx(image).abs().mean(1, keepdim=True)),
-                torch.exp(-_gy(image).abs().mean(1, keepdim=True)))
+    """``exp(-mean_c |gx(image)|)`` and the same of gy, B x 1 x H x W."""
+    return (torch.exp(-_gx(image).abs().mean(1, keepdim=True)),
+            torch.exp(-_gy(image).abs().mean(1, keepdim=True)))
+
+
+def _remembered_weights(image: Tensor) -> tuple[Tensor, Tensor]:
+    """:func:`_smoothness_weights` of an image that needs no gradient, remembered for the
+    next call while the image is unchanged (a training step's maps share their image)."""
+    if image.is_inference():  # no version counter to tell a change by
+        return _smoothness_weights(image.detach())
     last = _last_weights[0] if _last_weights else None
     if last is not None and last[0] is image and last[1] == image._version:
         return last[2]
     with torch.no_grad():
-        weights = (torch.exp(-_gx(image).abs().mean(1, keepdim=True)),
-                   torch.exp(-_gy(image).abs().mean(1, keepdim=True)))
+        weights = _smoothness_weights(image)
     _last_weights[:] = [(image, image._version, weights)]
     return weights
 

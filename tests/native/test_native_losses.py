@@ -162,3 +162,15 @@ def test_mcn_training_follows_the_same_loss_curve(monkeypatch):
     calls.clear()
     assert run() == pytest.approx(with_kernels, rel=1e-4)
     assert not calls
+
+
+def test_smoothness_raw_in_inference_mode():
+    """Validation runs under torch.inference_mode, whose tensors have no version counter:
+    the torch code computes the weights anew, as before the kernels."""
+    g = torch.Generator().manual_seed(6)
+    pred, image = torch.rand(1, 1, 8, 8, generator=g) * 10, torch.rand(1, 3, 8, 8, generator=g)
+    expected = losses.edge_aware_smoothness_raw(pred, image, native=False)
+    with torch.inference_mode():
+        got = losses.edge_aware_smoothness_raw(pred.clone(), image.clone())
+    assert float(got) == float(expected)
+
