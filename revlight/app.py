@@ -66,7 +66,9 @@ def _run_cli(cfg: DictConfig) -> Any:
     from revlight.registry import ArgumentError, ContractError, RegistryError
 
     try:
-        return run(cfg)
+        result = run(cfg)
+        _end_distributed()
+        return result
     except (DataError, RegistryError, ContractError, ArgumentError, MissingPackageError,
             ValueError, OSError) as exc:
         if os.environ.get("REVLIGHT_TRACEBACK", "0").lower() in ("1", "true", "yes"):
@@ -76,6 +78,17 @@ def _run_cli(cfg: DictConfig) -> Any:
               if not isinstance(exc, (DataError, RegistryError)) else f"error: {exc}",
               file=sys.stderr)
         sys.exit(1)
+
+
+def _end_distributed() -> None:
+    """Destroy the process group a multi-process run (``trainer=ddp``) leaves behind, before
+    the interpreter exits: left to the exit, gloo's threads are torn down while still
+    joinable, and the process may abort ("terminate called without an active exception")
+    after its work is done."""
+    import torch.distributed as dist
+
+    if dist.is_available() and dist.is_initialized():
+        dist.destroy_process_group()
 
 
 def main() -> None:
