@@ -44,11 +44,11 @@ BERHU_MAX = ("all", "valid")
 
 class _NativeLoss(torch.autograd.Function):
     """A loss of one map computed with its gradient by a :mod:`revlight.native` kernel
-    (``kernel(pred, *rest) -> (value, grad, ...)``), the gradient kept for backward."""
+    (``kernel(pred, *rest) -> (value, grad)``), the gradient kept for backward."""
 
     @staticmethod
     def forward(ctx: Any, kernel: Any, pred: Tensor, *rest: Any) -> Tensor:
-        value, grad = kernel(pred, *rest)[:2]
+        value, grad = kernel(pred, *rest)
         ctx.save_for_backward(grad)
         return value
 

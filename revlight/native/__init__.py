@@ -876,14 +876,14 @@ def photometric(disparity: Tensor, target: Tensor, source: Tensor, sign: Tensor,
 
 
 def berhu(pred: Tensor, target: Tensor, c_ratio: float, over_all: bool
-          ) -> tuple[Tensor, Tensor, int]:
+          ) -> tuple[Tensor, Tensor]:
     """:func:`revlight.losses.berhu` of float32 maps (``c_over="all"`` where ``over_all``)
     and its gradient with respect to ``pred``, in one thread (a map of a training batch is
     too small to split).
 
     Returns:
-        The loss (a float32 scalar), its gradient (``pred``'s shape) and the number of valid
-        pixels (the loss is 0 where there are none).
+        The loss (a float32 scalar, 0 where no pixel is valid) and its gradient (``pred``'s
+        shape).
     """
     lib = library()
     pred, target = pred.contiguous(), target.contiguous()
@@ -892,12 +892,12 @@ def berhu(pred: Tensor, target: Tensor, c_ratio: float, over_all: bool
     terms = _scratch(pred.numel(), np.float32)
     lib.rl_berhu(_ptr(pred), _ptr(target), pred.numel(), c_ratio, int(over_all), _ptr(grad),
                  out.ctypes.data, _ptr(terms))
-    return torch.tensor(out[0], dtype=torch.float32), grad, int(out[1])
+    return torch.tensor(out[0], dtype=torch.float32), grad
 
 
 def smoothness_raw(disparity: Tensor, weights: tuple[Tensor, Tensor]) -> tuple[Tensor, Tensor]:
     """:func:`revlight.losses.edge_aware_smoothness_raw` of a float32 B x 1 x H x W
-    disparity, given its image's weights (``revlight.losses.smoothness_weights``: two
+    disparity, given its image's weights (``revlight.losses._smoothness_weights``: two
     B x 1 x H x W float32 maps), and its gradient with respect to the disparity, in one
     thread."""
     lib = library()
