@@ -16,9 +16,7 @@ from omegaconf import DictConfig
 
 from revlight.registry import registry
 
-CONFIG_MODULE = "revlight.conf"
-CONFIG_NAME = "config"
-VERSION_BASE = "1.3"
+from revlight._hydra import CONFIG_MODULE, CONFIG_NAME, VERSION_BASE  # noqa: F401 (the app's)
 
 log = logging.getLogger("revlight")
 
@@ -107,13 +105,12 @@ def compose(overrides: Sequence[str] = (), config_name: str = CONFIG_NAME) -> Di
     """The config ``python -m revlight <overrides>`` would run, plugin configs included.
 
     Keys that read Hydra's runtime (``output_dir``) resolve only inside the app: pass
-    ``output_dir=...`` among the overrides to use the result with :func:`run`.
+    ``output_dir=...`` among the overrides to use the result with :func:`run`. It works
+    inside a running app too (a task composing another config).
     """
     from hydra import compose as hydra_compose
-    from hydra import initialize_config_module
 
-    from revlight._hydra import install_search_path
+    from revlight._hydra import composing
 
-    install_search_path()
-    with initialize_config_module(config_module=CONFIG_MODULE, version_base=VERSION_BASE):
+    with composing():
         return hydra_compose(config_name=config_name, overrides=list(overrides))

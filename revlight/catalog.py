@@ -17,6 +17,7 @@ CONTRACTS: dict[str, str] = {
     "loss": "revlight.losses:CONTRACT",
     "logger": "revlight.loggers:CONTRACT",
     "task": "revlight.tasks:CONTRACT",
+    "stage": "revlight.pipeline.contract:CONTRACT",
 }
 
 #: kind -> {name: "module:Attr"}: nothing here is imported until it is built.
@@ -68,13 +69,22 @@ BUILTINS: dict[str, dict[str, str]] = {
         "lidar": "revlight.proxies.lidar:LidarProxy",
         "traditional": "revlight.proxies.traditional:TraditionalProxy",
     },
+    "stage": {  # task=pipeline's stages (revlight.pipeline), in data-flow order by their `order`
+        "proxies": "revlight.pipeline.builtin:PROXIES",
+        "train_mcn": "revlight.pipeline.builtin:TRAIN_MCN",
+        "distill": "revlight.pipeline.builtin:DISTILL",
+        "train_stereo": "revlight.pipeline.builtin:TRAIN_STEREO",
+        "test_proxies": "revlight.pipeline.builtin:TEST_PROXIES",
+        "test_distill": "revlight.pipeline.builtin:TEST_DISTILL",
+        "evaluate": "revlight.pipeline.builtin:EVALUATE",
+    },
     "task": {
         "check_data": "revlight.tasks.check_data:check_data",
         "distill": "revlight.tasks.distill:distill",
         "evaluate": "revlight.tasks.evaluate:evaluate",
         "export": "revlight.tasks.export:export",
         "list": "revlight.tasks.list:list_components",
-        "pipeline": "revlight.tasks.pipeline:pipeline",
+        "pipeline": "revlight.pipeline.task:pipeline",
         "predict": "revlight.tasks.predict:predict",
         "proxies": "revlight.tasks.proxies:proxies",
         "report": "revlight.tasks.report:report",

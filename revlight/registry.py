@@ -61,6 +61,7 @@ class Entry:
     name: str
     target: Any
     provider: str
+    _lazy_module: str = dataclasses.field(default="", repr=False, compare=False)
 
     def __str__(self) -> str:
         return f"{self.kind} '{self.name}' from {self.provider} ({self.module})"
@@ -70,6 +71,8 @@ class Entry:
         """The module that defines the component (known without importing it)."""
         if isinstance(self.target, str):
             return self.target.partition(":")[0]
+        if self._lazy_module:  # an object loaded from "module:Attr" (a Stage instance, say)
+            return self._lazy_module
         return getattr(self.target, "__module__", "?")
 
     @property
@@ -89,7 +92,7 @@ class Entry:
                     f"{self.kind} '{self.name}' (from {self.provider}) could not be imported "
                     f"from '{self.target}': {exc}"
                 ) from exc
-            self.target = obj
+            self._lazy_module, self.target = module_name, obj
         return self.target
 
 

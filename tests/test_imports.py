@@ -63,8 +63,8 @@ LAYERS: dict[str, dict[str, float]] = {
     },
     "app": {
         "revlight._hydra": 3.0,  # plugins' conf/ folders on Hydra's search path
+        "revlight.pipeline": 3.05,  # the stages: runs the other tasks by name, composes their settings
         "revlight.app": 3.1,  # compose a config, run a task by name
-        "revlight.tasks.pipeline": 3.2,  # runs the other tasks through the app
         "revlight.experiments": 3.2,  # the experiments' table, from their composed configs
         "revlight.__main__": 3.3,
     },
@@ -192,7 +192,8 @@ def test_no_circle():
     ("revlight.tasks.distill", "revlight.tasks.scoring", False),  # a task, the task helpers
     ("revlight.consensus", "revlight.completion.inputs", False),  # the stage before
     ("revlight.matching.bm", "revlight.matching.census", False),  # its own room
-    ("revlight.tasks.pipeline", "revlight.tasks.train_mcn", False),  # the app, a task
+    ("revlight.pipeline.task", "revlight.tasks.train_mcn", False),  # the pipeline, a task
+    ("revlight.pipeline.task", "revlight.app", True),  # the pipeline runs tasks without the app
 ])
 def test_the_rule(source, target, wrong):
     assert against_the_rule(source, target) is wrong

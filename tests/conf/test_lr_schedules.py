@@ -86,7 +86,7 @@ def test_the_stereo_rate_halves_after_epoch_8():
     ("synth", [(1200, 5e-4), (1600, 2.5e-4)], []),
 ])
 def test_the_pipeline_stages_keep_the_schedules(data, mcn_changes, stereo_changes):
-    from revlight.tasks.pipeline import stage_config
+    from revlight.pipeline import stage_config
 
     shorter = [] if data == "synth" else ["schedule.mcn_steps=500"]
     cfg = revlight.compose(["+experiment=psmnet_mcn_bmw", f"data={data}", "output_dir=/tmp/unused",
@@ -102,7 +102,7 @@ def test_the_pipeline_stages_keep_the_schedules(data, mcn_changes, stereo_change
 
 
 def test_the_paper_schedule_trains_the_mcn_300000_steps_without_an_epoch_limit():
-    from revlight.tasks.pipeline import stage_config
+    from revlight.pipeline import stage_config
 
     cfg = revlight.compose(["+experiment=psmnet_mcn_bmw", "data=kitti_raw", "output_dir=/tmp/unused"])
     settings = OmegaConf.to_container(cfg.task.settings, resolve=False)

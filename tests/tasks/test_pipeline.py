@@ -148,7 +148,7 @@ def test_an_interrupted_pipeline_resumes(tmp_path, monkeypatch):
 
 
 def test_cross_dataset_experiments_evaluate_on_their_test_data():
-    from revlight.tasks.pipeline import stage_config
+    from revlight.pipeline import stage_config
 
     cfg = revlight.compose(["+experiment=psmnet_mcn_bmw_middlebury", "output_dir=/tmp/unused"])
     scfg = stage_config(cfg, "evaluate", {"data": {"split": "testing"}})
@@ -220,26 +220,52 @@ def test_unknown_stage_and_missing_inputs_are_named(tmp_path):
         run(revlight.compose(["task=pipeline", "task.stages=[train_mcn]", f"output_dir={tmp_path}"]))
 
 
-def test_the_stage_table_wires_only_backwards_to_outputs_that_exist():
-    from revlight.tasks.pipeline import STAGES, SUPERVISION, compose_option
+def test_the_registered_stages_wire_only_backwards_to_outputs_that_exist():
+    from revlight.pipeline import Supervised, compose_option, stages, supervisions
+    from revlight.pipeline.wiring import inputs_of
 
-    order = list(STAGES)
-    assert order == ["proxies", "train_mcn", "distill", "train_stereo", "test_proxies",
-                     "test_distill", "evaluate"]
-    for name, row in STAGES.items():
+    table = stages()  # revlight's own and the installed plugins' (revlight-opencv's inpaint)
+    order = list(table)
+    own = [name for name in order if revlight.describe("stage", name).provider == "revlight"]
+    assert own == ["proxies", "train_mcn", "distill", "train_stereo", "test_proxies",
+                   "test_distill", "evaluate"]
+    known = supervisions({name: table[name] for name in own})
+    assert known == {"proxies": "proxies", "consensus": "distill", "lidar": None,
+                     "lidar_filtered": None, "gt": None, "photo": None}
+    for name, row in table.items():
         compose_option("task", row.task)  # a task option of that name exists
-        for given in row.inputs:
-            assert order.index(given.stage) < order.index(name), (name, given)
-            STAGES[given.stage].output(given.output)  # raises for an output it does not write
+        for supervision in known:
+            for given in inputs_of(table, name, supervision):
+                assert order.index(given.stage) < order.index(name), (name, given)
+                table[given.stage].output(given.output)  # raises for an output it does not write
         for choice in row.choices:
             compose_option(choice.group, choice.option)
-    conditions = {c.when for row in STAGES.values() for c in (*row.inputs, *row.choices)}
-    named = {w.partition("=")[2] for w in conditions if w and w.startswith("pipeline.supervision=")}
-    assert named == set(SUPERVISION)
+            assert isinstance(choice.when, Supervised) and row.learns
+
+
+def test_stage_conditions_are_typed_and_checked():
+    from omegaconf import OmegaConf
+
+    from revlight.pipeline import Input, Labels, Output, Setting, Stage, Supervised
+
+    task = OmegaConf.create({"supervision": "lidar"})
+    stage_cfg = OmegaConf.create({"task": {"views": "authors", "right": True}})
+    assert Supervised("lidar", "gt").holds(task, stage_cfg)
+    assert not Supervised("consensus").holds(task, stage_cfg)
+    assert Setting("task.views", "authors").holds(task, stage_cfg)
+    assert Setting("task.right", True).holds(task, stage_cfg)
+    assert not Setting("task.right", "true").holds(task, stage_cfg)  # values, not their text
+    assert not Setting("task.absent", True).holds(task, stage_cfg)
+    with pytest.raises(TypeError, match="a condition is a Supervised or Setting"):
+        Stage(task="proxies", order=1, reads=(),
+              inputs=(Input("proxies", "proxies", "proxies", when="task.views=authors"),))
+    with pytest.raises(ValueError, match=r"its labels \['filled'\] are not among its outputs"):
+        Stage(task="proxies", order=1, reads=(), outputs=(Output("proxies"),),
+              labels=Labels("mine", "filled"))
 
 
 def wired(overrides):
-    from revlight.tasks.pipeline import wire
+    from revlight.pipeline import wire
 
     cfg = revlight.compose([*overrides, "output_dir=/tmp/unused"])
     configs, inputs = wire(cfg, list(cfg.task.stages))
@@ -284,7 +310,7 @@ def test_the_table_wires_each_supervision():
 
 
 def test_task_settings_compose_through_hydra_with_plugins():
-    from revlight.tasks.pipeline import compose_option
+    from revlight.pipeline import compose_option
 
     assert compose_option("matcher", "opencv_sgbm")["name"] == "opencv_sgbm"  # a plugin's conf/
     data = compose_option("data", "middlebury")  # its defaults list: the base and its loader

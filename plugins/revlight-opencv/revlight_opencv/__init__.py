@@ -8,3 +8,6 @@ import revlight
 
 revlight.register("matcher", "opencv_sgbm", "revlight_opencv.matchers:OpenCVSGBM")
 revlight.register("matcher", "opencv_bm", "revlight_opencv.matchers:OpenCVBM")
+# a pipeline stage and the task it runs: proxies densified by OpenCV's inpainting
+revlight.register("task", "inpaint_proxies", "revlight_opencv.inpaint:inpaint_proxies")
+revlight.register("stage", "inpaint", "revlight_opencv.inpaint:STAGE")
