@@ -46,12 +46,41 @@ def conv_bn_relu(
     )
 
 
+def _traced() -> bool:
+    """Whether the forward pass is being traced or compiled (TorchScript, ONNX, dynamo)."""
+    return (torch.jit.is_tracing() or torch.jit.is_scripting() or torch.compiler.is_compiling()
+            or torch.onnx.is_in_onnx_export())
+
+
+class Conv3d(nn.Conv3d):
+    """``nn.Conv3d`` that runs oneDNN's kernel on the CPU for a batch of one too.
+
+    PyTorch's choice of CPU kernel sends a float32 batch of one with a 3 x 3 x 3 kernel whose
+    first four sizes (N x C x D x H) multiply to at most 20480 to its unvectorised
+    ``slow_conv3d``, made for small 2D inputs: on PSMNet's cost volumes that path is 11x
+    slower than oneDNN's (``benchmarks/backbones.py``, the eval rows). Batches of two and more
+    take oneDNN's kernel already. Same parameters and state dict; the results equal
+    PyTorch's within float rounding. Traced, scripted, compiled or exported, under autocast,
+    on other devices and dtypes, it is ``nn.Conv3d``.
+    """
+
+    def _conv_forward(self, input: Tensor, weight: Tensor, bias: Tensor | None) -> Tensor:
+        if (input.device.type == "cpu" and input.dim() == 5 and input.size(0) == 1
+                and input.dtype == torch.float32 and weight.dtype == torch.float32
+                and self.padding_mode == "zeros" and not isinstance(self.padding, str)
+                and torch.backends.mkldnn.is_available() and torch.backends.mkldnn.enabled
+                and not torch.is_autocast_enabled("cpu") and not _traced()):
+            return torch.mkldnn_convolution(input, weight, bias, self.padding, self.stride,
+                                            self.dilation, self.groups)
+        return super()._conv_forward(input, weight, bias)
+
+
 def conv_bn_3d(
     in_channels: int, out_channels: int, kernel_size: int, stride: int = 1, padding: int = 0
 ) -> nn.Sequential:
     """Conv3d (no bias) + BatchNorm3d."""
     return nn.Sequential(
-        nn.Conv3d(in_channels, out_channels, kernel_size, stride=stride, padding=padding,
+        Conv3d(in_channels, out_channels, kernel_size, stride=stride, padding=padding,
                   bias=False),
         nn.BatchNorm3d(out_channels),
     )
@@ -406,7 +435,7 @@ def init_msra_(module: nn.Module) -> None:
     norms get weight 1, bias 0; transposed convolutions keep PyTorch's default, as there.
     """
     for m in module.modules():
-        if type(m) in (nn.Conv2d, nn.Conv3d):
+        if type(m) in (nn.Conv2d, nn.Conv3d, Conv3d):
             fan_out = m.out_channels
             for k in m.kernel_size:
                 fan_out *= k

@@ -34,6 +34,7 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 
 from revlight.backbones.common import (
+    Conv3d,
     check_loss_weights,
     check_max_disp,
     check_stereo_pair,
@@ -91,8 +92,8 @@ class Hourglass(nn.Module):
 
 
 def _classifier() -> nn.Sequential:
-    return nn.Sequential(*conv_bn_relu_3d(32, 32, 3, 1, 1), nn.Conv3d(32, 1, 3, padding=1,
-                                                                     bias=False))
+    return nn.Sequential(*conv_bn_relu_3d(32, 32, 3, 1, 1), Conv3d(32, 1, 3, padding=1,
+                                                                  bias=False))
 
 
 class GwcNet(nn.Module):

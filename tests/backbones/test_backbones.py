@@ -522,3 +522,30 @@ def test_onnx_export_says_what_is_missing(tmp_path):
     with pytest.raises(ModuleNotFoundError, match="pip install onnx"):
         export_onnx(build("stereodepth"), tmp_path / "s.onnx", random_pair())
     assert not (tmp_path / "s.onnx").exists()
+
+
+def test_conv3d_takes_onednn_for_a_batch_of_one_with_the_same_results():
+    from torch.profiler import profile
+
+    from revlight.backbones.common import Conv3d
+
+    torch.manual_seed(0)
+    ours = Conv3d(8, 8, 3, padding=1, bias=True)
+    plain = torch.nn.Conv3d(8, 8, 3, padding=1, bias=True)
+    plain.load_state_dict(ours.state_dict())
+    x = torch.randn(1, 8, 6, 10, 12, requires_grad=True)  # 1 x 8 x 6 x 10 = 480: the slow path
+    with profile() as prof:
+        y = ours(x)
+    kernels = {e.name for e in prof.events()}
+    assert "aten::mkldnn_convolution" in kernels and "aten::slow_conv3d_forward" not in kernels
+    with profile() as prof:
+        y0 = plain(x)
+    assert "aten::slow_conv3d_forward" in {e.name for e in prof.events()}  # what it replaces
+    torch.testing.assert_close(y, y0, rtol=1e-5, atol=1e-5)
+    grads = torch.autograd.grad(y.square().sum(), (x, ours.weight, ours.bias))
+    grads0 = torch.autograd.grad(y0.square().sum(), (x, plain.weight, plain.bias))
+    for g, g0 in zip(grads, grads0):
+        torch.testing.assert_close(g, g0, rtol=1e-4, atol=1e-4)
+    traced = torch.jit.trace(ours, (x.detach(),))  # traced: PyTorch's own convolution
+    assert "mkldnn_convolution" not in str(traced.graph)
+    torch.testing.assert_close(traced(x.detach()), y0.detach(), rtol=1e-5, atol=1e-5)
