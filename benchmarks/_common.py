@@ -14,9 +14,14 @@
   inputs of ``--smoke``: :func:`smoke_data`, :func:`smoke_proxies`, :func:`smoke_mcn`,
   :func:`smoke_stereo`.
 - Markdown tables: :func:`markdown_table`.
+- What several scripts measure, so that no script imports another: the MCN's and PSMNet's
+  training steps at the main job's sizes (:data:`SIZES`, :func:`mcn_step`,
+  :func:`psmnet_step`, :func:`counted`), a backbone's eval or training step
+  (:func:`measure_backbone`), the disk-based consensus (:func:`disk_consensus`) and the
+  matcher + filter pairs of ``matching.py`` (:data:`METHODS`).
 
-Scripts import it as ``from _common import ...``: Python puts a script's own folder first on
-the import path.
+Scripts import it as ``from _common import ...`` (Python puts a script's own folder first on
+the import path), and nothing else of this folder.
 """
 
 from __future__ import annotations
@@ -364,3 +369,201 @@ def smoke_stereo(folder: Path, proxies: Path, backbone: str = "stereodepth",
               "data.split=training", f"data.limit={frames}",
               f"proxies={Path(proxies) / 'proxies'}", f"output_dir={out}"])
     return out / "checkpoints" / "last.ckpt"
+
+
+# -- what several scripts measure ------------------------------------------------------------
+# Shared here so that no script imports another: the MCN's and PSMNet's training steps at the
+# main job's sizes (rates.py, mcn_parts.py), a backbone's eval or training step
+# (backbones.py, device.py), the disk-based consensus (consensus.py, device.py) and the
+# matcher + filter pairs of matching.py (device.py).
+
+#: The main job's sizes: frames (the consensus reads them whole), the MCN's training crop and
+#: width, the stereo crop, max disparity, consensus N and its batch.
+SIZES = {"frame": (128, 384), "mcn_crop": (128, 192), "width": 0.25, "crop": (64, 192),
+         "max_disp": 64, "n": 50, "batch": 10}
+SMOKE_SIZES = {"frame": (64, 128), "mcn_crop": (64, 64), "width": 0.25, "crop": (64, 64),
+               "max_disp": 16, "n": 2, "batch": 2}
+
+
+def counted(fn: Callable[[], object]) -> float:
+    """GFLOP of one call of ``fn``."""
+    from torch.utils.flop_counter import FlopCounterMode
+
+    with FlopCounterMode(display=False) as counter:
+        fn()
+    return counter.get_total_flops() / 1e9
+
+
+def psmnet_step(size: dict) -> Callable[[], None]:
+    """PSMNet's training step on the stereo crop, batch 2, Adam as the trainings build it."""
+    import torch
+
+    import revlight
+    from revlight.optim import build_optimizer
+
+    h, w = size["crop"]
+    net = revlight.build("backbone", "psmnet", max_disp=size["max_disp"]).train()
+    pair = torch.rand(2, 3, h, w), torch.rand(2, 3, h, w)
+    optimizer = build_optimizer(net.parameters(), None, 1e-4)
+
+    def step() -> None:
+        optimizer.zero_grad()
+        sum(o.abs().mean() for o in net(*pair)).backward()
+        optimizer.step()
+
+    return step
+
+
+def frames(size: dict, batch: int, generator: Any, key: str = "frame") -> dict:
+    """A batch of random frames (of ``size[key]``) with proxies of ~15% density, as the MCN
+    trains on."""
+    import torch
+
+    h, w = size[key]
+
+    def proxy() -> torch.Tensor:
+        values = torch.rand(batch, 1, h, w, generator=generator) * size["max_disp"]
+        return values * (torch.rand(batch, 1, h, w, generator=generator) < 0.15)
+
+    return {"left": torch.rand(batch, 3, h, w, generator=generator),
+            "right": torch.rand(batch, 3, h, w, generator=generator),
+            "proxy": proxy(), "proxy_right": proxy()}
+
+
+def mcn_step(size: dict, channels_last: bool, compiled: bool = False) -> Callable[[], None]:
+    """The MCN's training step; ``compiled``: its forward and losses through
+    ``torch.compile`` (compiled here, its seconds printed)."""
+    import torch
+
+    from revlight.completion.module import MCNModule
+    from revlight.optim import build_optimizer
+
+    torch.manual_seed(0)
+    module = MCNModule({"name": "monoresmatch", "width": size["width"]},
+                       channels_last=channels_last)
+    module.layout()
+    batch = frames(size, 2, torch.Generator().manual_seed(0), "mcn_crop")
+    optimizer = build_optimizer(module.parameters(), None, 1e-4)
+    losses = torch.compile(module.losses) if compiled else module.losses
+
+    def step() -> None:
+        optimizer.zero_grad()
+        losses(batch)["loss"].backward()
+        optimizer.step()
+
+    if compiled:
+        start = time.perf_counter()
+        step()
+        print(f"[torch.compile of the MCN step: {time.perf_counter() - start:.0f} s]",
+              flush=True)
+    return step
+
+
+#: The backbones ``backbones.py`` and ``device.py`` time.
+BACKBONES = ("stereodepth", "iresnet", "gwcnet", "psmnet")
+
+
+def measure_backbone(name: str, mode: str, device: str, size: tuple[int, int], batch: int,
+                     max_disp: int, repeats: int) -> dict:
+    """One backbone, one mode, in this process: seconds per run and peak memory growth.
+
+    Args:
+        name: the registered backbone.
+        mode: ``eval`` (forward, ``torch.no_grad``) or ``train`` (forward, loss, backward and
+            an Adam step).
+        device: where it runs.
+        size: the inputs' height and width.
+        batch: the inputs' batch size.
+        max_disp: the network's largest disparity.
+        repeats: timed runs after the warm-up.
+
+    Returns:
+        ``params`` (the network's parameters), ``seconds`` (a run) and ``memory_mb`` (the
+        peak's growth, see :class:`PeakMemory`).
+    """
+    import torch
+    import torch.nn.functional as F
+
+    import revlight
+
+    torch.manual_seed(0)
+    net = revlight.build("backbone", name, max_disp=max_disp).to(device)
+    params = sum(p.numel() for p in net.parameters())
+    height, width = size
+    left = torch.rand(batch, 3, height, width, device=device)
+    right = torch.rand(batch, 3, height, width, device=device)
+    proxy = torch.rand(batch, 1, height, width, device=device) * (max_disp - 1)
+    proxy[torch.rand_like(proxy) < 0.2] = 0  # some invalid pixels, as in real proxies
+    valid = proxy > 0
+    optimizer = torch.optim.Adam(net.parameters(), lr=1e-4, betas=(0.9, 0.999))
+    cuda = torch.device(device).type == "cuda"
+
+    def run() -> None:
+        if mode == "eval":
+            net.eval()
+            with torch.no_grad():
+                net(left, right)
+        else:
+            net.train()
+            optimizer.zero_grad(set_to_none=True)
+            outputs = net(left, right)
+            losses = [w * F.smooth_l1_loss(out[valid], proxy[valid])
+                      for w, out in zip(net.loss_weights, outputs)]
+            torch.stack(losses).mean().backward()
+            optimizer.step()
+        if cuda:
+            torch.cuda.synchronize()
+
+    memory = PeakMemory(device)
+    seconds, _ = time_calls(run, repeats)  # warm-up: allocator, oneDNN primitives, Adam's state
+    return {"params": params, "seconds": seconds, "memory_mb": memory.growth_mb()}
+
+
+def disk_consensus(net, consensus, image, proxy, folder: Path) -> tuple[Any, int]:
+    """N single inferences written as PNGs, then read back for the mean and variance
+    (``consensus.py``'s ``disk`` row, ``device.py``)."""
+    import cv2
+    import numpy as np
+    import torch
+
+    from revlight.consensus import colour_jitter, pad_to_multiple, sample_points
+
+    padded, proxy_p, (h, w) = pad_to_multiple(image, proxy, consensus.multiple)
+    paths = []
+    with torch.no_grad():
+        for i in range(consensus.n):
+            points = sample_points(proxy_p, consensus.p)
+            img = colour_jitter(padded, consensus.colour_p)
+            flip = bool(torch.rand(()) < consensus.flip_p)
+            if flip:
+                img, points = img.flip(-1), points.flip(-1)
+            out = net(img, points)[-1]
+            out = out.flip(-1) if flip else out
+            disp = out[0, 0, :h, :w].cpu().numpy()
+            path = folder / f"{i:03d}.png"
+            cv2.imwrite(str(path), np.round(np.clip(disp, 0, 255.99) * 256).astype(np.uint16))
+            paths.append(path)
+    stack = np.stack([cv2.imread(str(p), cv2.IMREAD_UNCHANGED).astype(np.float32) / 256 for p in paths])
+    mean, var = stack.mean(0), stack.var(0)
+    result = np.where(var < consensus.gamma, mean, 0)
+    for p in paths:
+        p.unlink()
+    return torch.from_numpy(result), len(paths)
+
+
+#: WILD with revlight's own variant of each option that the program's defaults replace.
+WILD_OWN = {"name": "wild", "apkr_mode": "own", "ties": "all", "med_border": "valid",
+            "dsm_index": "exact", "lrc_valid": True}
+METHODS: dict[str, tuple[dict, dict | None]] = {
+    "bm": ({"name": "bm"}, None),
+    "bm+wild": ({"name": "bm"}, {"name": "wild"}),
+    "bm+wild-torch": ({"name": "bm", "native": False}, {"name": "wild", "native": False}),
+    "bm+wild-own": ({"name": "bm", "edges": "valid", "grey": "luma"}, WILD_OWN),
+    "sgm": ({"name": "sgm"}, None),
+    "sgm-torch": ({"name": "sgm", "native": False}, None),
+    "sgm+lrc": ({"name": "sgm"}, {"name": "lrc"}),
+    "opencv_sgbm": ({"name": "opencv_sgbm"}, None),
+    "opencv_sgbm+lrc": ({"name": "opencv_sgbm"}, {"name": "lrc"}),
+    "opencv_sgbm_hh": ({"name": "opencv_sgbm", "mode": "hh"}, None),
+    "opencv_sgbm_3way": ({"name": "opencv_sgbm", "mode": "sgbm_3way"}, None),
+}

@@ -20,67 +20,8 @@ from __future__ import annotations
 
 import sys
 
-from _common import (PeakMemory, answer_child, apply_smoke, benchmark_parser, markdown_table,
-                     run_children, time_calls)
-
-BACKBONES = ("stereodepth", "iresnet", "gwcnet", "psmnet")
-
-
-def measure(name: str, mode: str, device: str, size: tuple[int, int], batch: int,
-            max_disp: int, repeats: int) -> dict:
-    """One backbone, one mode, in this process: seconds per run and peak memory growth.
-
-    Args:
-        name: the registered backbone.
-        mode: ``eval`` (forward, ``torch.no_grad``) or ``train`` (forward, loss, backward and
-            an Adam step).
-        device: where it runs.
-        size: the inputs' height and width.
-        batch: the inputs' batch size.
-        max_disp: the network's largest disparity.
-        repeats: timed runs after the warm-up.
-
-    Returns:
-        ``params`` (the network's parameters), ``seconds`` (a run) and ``memory_mb`` (the
-        peak's growth, see :class:`PeakMemory`).
-    """
-    import torch
-    import torch.nn.functional as F
-
-    import revlight
-
-    torch.manual_seed(0)
-    net = revlight.build("backbone", name, max_disp=max_disp).to(device)
-    params = sum(p.numel() for p in net.parameters())
-    height, width = size
-    left = torch.rand(batch, 3, height, width, device=device)
-    right = torch.rand(batch, 3, height, width, device=device)
-    proxy = torch.rand(batch, 1, height, width, device=device) * (max_disp - 1)
-    proxy[torch.rand_like(proxy) < 0.2] = 0  # some invalid pixels, as in real proxies
-    valid = proxy > 0
-    optimizer = torch.optim.Adam(net.parameters(), lr=1e-4, betas=(0.9, 0.999))
-    cuda = torch.device(device).type == "cuda"
-
-    def run() -> None:
-        if mode == "eval":
-            net.eval()
-            with torch.no_grad():
-                net(left, right)
-        else:
-            net.train()
-            optimizer.zero_grad(set_to_none=True)
-            outputs = net(left, right)
-            losses = [w * F.smooth_l1_loss(out[valid], proxy[valid])
-                      for w, out in zip(net.loss_weights, outputs)]
-            torch.stack(losses).mean().backward()
-            optimizer.step()
-        if cuda:
-            torch.cuda.synchronize()
-
-    memory = PeakMemory(device)
-    seconds, _ = time_calls(run, repeats)  # warm-up: allocator, oneDNN primitives, Adam's state
-    return {"params": params, "seconds": seconds, "memory_mb": memory.growth_mb()}
-
+from _common import (BACKBONES, answer_child, apply_smoke, benchmark_parser, markdown_table,
+                     measure_backbone, run_children)
 
 def main(argv: list[str] | None = None) -> None:
     parser = benchmark_parser(__doc__, "all four backbones, eval at 64 x 128, train at 64 x 64, "
@@ -96,7 +37,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--repeats", type=int, default=1, help="timed runs after the warm-up")
     args = parser.parse_args(argv)
     if args.child:
-        answer_child(args.child, measure)
+        answer_child(args.child, measure_backbone)
         return
     smoke = apply_smoke(args, eval_size=(64, 128), train_size=(64, 64), max_disp=16, repeats=1)
 

@@ -25,39 +25,11 @@ import tempfile
 import time
 from pathlib import Path
 
-import cv2
 import numpy as np
 import torch
 
-from _common import (PeakMemory, answer_child, apply_smoke, benchmark_parser, markdown_table,
-                     run_children)
-
-
-def disk_consensus(net, consensus, image, proxy, folder: Path) -> tuple[torch.Tensor, int]:
-    """N single inferences written as PNGs, then read back for the mean and variance."""
-    from revlight.consensus import colour_jitter, pad_to_multiple, sample_points
-
-    padded, proxy_p, (h, w) = pad_to_multiple(image, proxy, consensus.multiple)
-    paths = []
-    with torch.no_grad():
-        for i in range(consensus.n):
-            points = sample_points(proxy_p, consensus.p)
-            img = colour_jitter(padded, consensus.colour_p)
-            flip = bool(torch.rand(()) < consensus.flip_p)
-            if flip:
-                img, points = img.flip(-1), points.flip(-1)
-            out = net(img, points)[-1]
-            out = out.flip(-1) if flip else out
-            disp = out[0, 0, :h, :w].cpu().numpy()
-            path = folder / f"{i:03d}.png"
-            cv2.imwrite(str(path), np.round(np.clip(disp, 0, 255.99) * 256).astype(np.uint16))
-            paths.append(path)
-    stack = np.stack([cv2.imread(str(p), cv2.IMREAD_UNCHANGED).astype(np.float32) / 256 for p in paths])
-    mean, var = stack.mean(0), stack.var(0)
-    result = np.where(var < consensus.gamma, mean, 0)
-    for p in paths:
-        p.unlink()
-    return torch.from_numpy(result), len(paths)
+from _common import (PeakMemory, answer_child, apply_smoke, benchmark_parser, disk_consensus,
+                     markdown_table, run_children)
 
 
 METHODS = ("disk", "streaming", "streaming-cl")

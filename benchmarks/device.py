@@ -19,9 +19,9 @@ it):
    (:class:`revlight.consensus.Consensus`) and disk-based (N single inferences, each written
    as a 16-bit PNG and read back: ``benchmarks/consensus.py``'s ``disk_consensus``);
 5. the four backbones: eval at 384 x 1280, batch 1, and one training step at 256 x 512,
-   batch 2 (``benchmarks/backbones.py``'s ``measure``);
+   batch 2 (``benchmarks/_common.py``.s ``measure_backbone``);
 6. with ``--authors DIR`` (a checkout of github.com/FilippoAleotti/Reversing), their PSMNet and
-   Stereodepth beside ours, timed by the same ``measure``. Their code is imported from DIR at
+   Stereodepth beside ours, timed by the same ``measure_backbone``. Their code is imported from DIR at
    run time; their Stereodepth subclasses torchvision's ResNet, which is replaced by a small
    stand-in built on revlight's ResNet-18 when torchvision is missing; on the CPU their
    ``.cuda()`` calls are made no-ops.
@@ -65,11 +65,9 @@ import torch
 from torch import nn
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # also when imported from elsewhere
-from _common import (ROOT, PeakMemory, apply_smoke, benchmark_parser,  # noqa: E402
-                     markdown_table, time_calls)
-from backbones import BACKBONES, measure  # noqa: E402
-from consensus import disk_consensus  # noqa: E402
-from matching import METHODS  # noqa: E402
+from _common import (BACKBONES, METHODS, ROOT, PeakMemory, apply_smoke,  # noqa: E402
+                     benchmark_parser, disk_consensus, markdown_table, measure_backbone,
+                     time_calls)
 
 SIZES = {
     False: {"frame": (375, 1242), "max_disp": 192, "n": 50, "distill": (128, 384),
@@ -234,7 +232,7 @@ class Authors(nn.Module):
 
 @contextlib.contextmanager
 def measuring(net: nn.Module, cpu: bool):
-    """``measure`` times ``net`` as it times ours (it builds through ``revlight.build``); on
+    """``measure_backbone`` times ``net`` as it times ours (it builds through ``revlight.build``); on
     the CPU, ``Tensor.cuda`` is a no-op for the authors' constants."""
     import revlight
 
@@ -276,12 +274,12 @@ def backbone_rows(size: dict, device: torch.device, repeats: int, authors: Path 
                 args = (name, mode, str(device), shape, batch, max_disp, repeats)
                 try:
                     if owner == "revlight":
-                        result = measure(*args)
+                        result = measure_backbone(*args)
                     else:
                         weights = revlight.build("backbone", name, max_disp=max_disp).loss_weights
                         net = Authors(classes[name]({"maxdisp": max_disp}), weights)
                         with measuring(net, device.type == "cpu"):
-                            result = measure(*args)
+                            result = measure_backbone(*args)
                 except Exception as error:
                     if owner == "revlight":
                         raise

@@ -30,26 +30,10 @@ from __future__ import annotations
 import sys
 import time
 
-from _common import (SMOKE_PARAMS, PeakMemory, answer_child, apply_smoke, benchmark_parser,
+from _common import (METHODS, SMOKE_PARAMS, PeakMemory, answer_child, apply_smoke, benchmark_parser,
                      markdown_table, run_children, set_threads, smoke_root, synth_dataset,
                      synth_root)
 
-#: WILD with revlight's own variant of each option that the program's defaults replace.
-WILD_OWN = {"name": "wild", "apkr_mode": "own", "ties": "all", "med_border": "valid",
-            "dsm_index": "exact", "lrc_valid": True}
-METHODS: dict[str, tuple[dict, dict | None]] = {
-    "bm": ({"name": "bm"}, None),
-    "bm+wild": ({"name": "bm"}, {"name": "wild"}),
-    "bm+wild-torch": ({"name": "bm", "native": False}, {"name": "wild", "native": False}),
-    "bm+wild-own": ({"name": "bm", "edges": "valid", "grey": "luma"}, WILD_OWN),
-    "sgm": ({"name": "sgm"}, None),
-    "sgm-torch": ({"name": "sgm", "native": False}, None),
-    "sgm+lrc": ({"name": "sgm"}, {"name": "lrc"}),
-    "opencv_sgbm": ({"name": "opencv_sgbm"}, None),
-    "opencv_sgbm+lrc": ({"name": "opencv_sgbm"}, {"name": "lrc"}),
-    "opencv_sgbm_hh": ({"name": "opencv_sgbm", "mode": "hh"}, None),
-    "opencv_sgbm_3way": ({"name": "opencv_sgbm", "mode": "sgbm_3way"}, None),
-}
 MAX_DISP = {"kitti": 192, "synth": 64}
 #: The ``kitti`` input's frame size (height, width).
 KITTI_SIZE = (375, 1242)

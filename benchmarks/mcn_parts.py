@@ -25,8 +25,8 @@ from __future__ import annotations
 import statistics
 import time
 
-from _common import (answer_child, apply_smoke, benchmark_parser, markdown_table, run_child,
-                     set_threads)
+from _common import (SIZES, SMOKE_SIZES, answer_child, apply_smoke, benchmark_parser,
+                     counted, markdown_table, mcn_step, run_child, set_threads)
 
 CONVOLUTIONS = ("aten::mkldnn_convolution", "aten::convolution_backward", "aten::_convolution",
                 "aten::convolution")
@@ -77,11 +77,10 @@ def concatenation_child(batch: int, runs: int, keep: bool) -> float:
 def step_rows(runs: int, smoke: bool) -> list[tuple[str, str, float]]:
     from torch.profiler import ProfilerActivity, profile
 
-    import rates
 
-    size = dict(rates.SMOKE_SIZES if smoke else rates.SIZES)
-    step = rates.mcn_step(size, True)
-    gflop = rates.counted(step)
+    size = dict(SMOKE_SIZES if smoke else SIZES)
+    step = mcn_step(size, True)
+    gflop = counted(step)
     for _ in range(2):
         step()
     with profile(activities=[ProfilerActivity.CPU]) as prof:

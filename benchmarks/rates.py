@@ -32,85 +32,16 @@ Rows, at the main job's sizes (the synthetic data, ``data=synth``):
 from __future__ import annotations
 
 import statistics
-import time
 from collections.abc import Callable
 
 import torch
-from torch.utils.flop_counter import FlopCounterMode
 
 import revlight
-from revlight.completion.module import MCNModule
 from revlight.consensus import Consensus
 from revlight.optim import build_optimizer
 
-from _common import apply_smoke, benchmark_parser, markdown_table, set_threads, time_calls
-
-#: The main job's sizes: frames (the consensus reads them whole), the MCN's training crop and
-#: width, the stereo crop, max disparity, consensus N and its batch.
-SIZES = {"frame": (128, 384), "mcn_crop": (128, 192), "width": 0.25, "crop": (64, 192),
-         "max_disp": 64, "n": 50, "batch": 10}
-SMOKE_SIZES = {"frame": (64, 128), "mcn_crop": (64, 64), "width": 0.25, "crop": (64, 64),
-               "max_disp": 16, "n": 2, "batch": 2}
-
-
-def counted(fn: Callable[[], object]) -> float:
-    """GFLOP of one call of ``fn``."""
-    with FlopCounterMode(display=False) as counter:
-        fn()
-    return counter.get_total_flops() / 1e9
-
-
-def psmnet_step(size: dict) -> Callable[[], None]:
-    h, w = size["crop"]
-    net = revlight.build("backbone", "psmnet", max_disp=size["max_disp"]).train()
-    pair = torch.rand(2, 3, h, w), torch.rand(2, 3, h, w)
-    optimizer = build_optimizer(net.parameters(), None, 1e-4)
-
-    def step() -> None:
-        optimizer.zero_grad()
-        sum(o.abs().mean() for o in net(*pair)).backward()
-        optimizer.step()
-
-    return step
-
-
-def frames(size: dict, batch: int, generator: torch.Generator, key: str = "frame") -> dict:
-    """A batch of random frames (of ``size[key]``) with proxies of ~15% density, as the MCN
-    trains on."""
-    h, w = size[key]
-
-    def proxy() -> torch.Tensor:
-        values = torch.rand(batch, 1, h, w, generator=generator) * size["max_disp"]
-        return values * (torch.rand(batch, 1, h, w, generator=generator) < 0.15)
-
-    return {"left": torch.rand(batch, 3, h, w, generator=generator),
-            "right": torch.rand(batch, 3, h, w, generator=generator),
-            "proxy": proxy(), "proxy_right": proxy()}
-
-
-def mcn_step(size: dict, channels_last: bool, compiled: bool = False) -> Callable[[], None]:
-    """The MCN's training step; ``compiled``: its forward and losses through
-    ``torch.compile`` (compiled here, its seconds printed)."""
-    torch.manual_seed(0)
-    module = MCNModule({"name": "monoresmatch", "width": size["width"]},
-                       channels_last=channels_last)
-    module.layout()
-    batch = frames(size, 2, torch.Generator().manual_seed(0), "mcn_crop")
-    optimizer = build_optimizer(module.parameters(), None, 1e-4)
-    losses = torch.compile(module.losses) if compiled else module.losses
-
-    def step() -> None:
-        optimizer.zero_grad()
-        losses(batch)["loss"].backward()
-        optimizer.step()
-
-    if compiled:
-        start = time.perf_counter()
-        step()
-        print(f"[torch.compile of the MCN step: {time.perf_counter() - start:.0f} s]",
-              flush=True)
-    return step
-
+from _common import (SIZES, SMOKE_SIZES, apply_smoke, benchmark_parser, counted, frames,
+                     markdown_table, mcn_step, psmnet_step, set_threads, time_calls)
 
 def mcn_network_step(size: dict) -> Callable[[], None]:
     """The MCN's network alone, channels-last: forward, the sum of its outputs' mean absolute

@@ -19,6 +19,8 @@ network's error on the testing split. Everything is written under ``--out``; rer
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -61,9 +63,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--out", default="outputs/table3")
     args = parser.parse_args(argv)
     if apply_smoke(args, frames=1, steps=1, crop="64,128", rows=",".join(SOURCES)):
-        from table1 import main as table1
-
-        table1(["--smoke", str(args.smoke), "--rows", "arc,sgml_arc"])  # into DIR/table1
+        subprocess.run([sys.executable, str(Path(__file__).with_name("table1.py")), "--smoke",
+                        str(args.smoke), "--rows", "arc,sgml_arc"], check=True)  # into DIR/table1
         args.data_option = [*args.data_option, *smoke_data(args.smoke)]
         args.table1, args.out = str(args.smoke / "table1"), str(args.smoke / "table3")
     table1, out = Path(args.table1), Path(args.out)
