@@ -17,7 +17,7 @@ it):
 4. distillation of N = 50 MCN inferences on one 128 x 384 frame (the synthetic dataset's
    size), monoResMatch at width 1.0 with random weights, streamed
    (:class:`revlight.consensus.Consensus`) and disk-based (N single inferences, each written
-   as a 16-bit PNG and read back: ``benchmarks/consensus.py``'s ``disk_consensus``);
+   as a 16-bit PNG and read back: ``benchmarks/_common.py``'s ``disk_consensus``);
 5. the four backbones: eval at 384 x 1280, batch 1, and one training step at 256 x 512,
    batch 2 (``benchmarks/_common.py``.s ``measure_backbone``);
 6. with ``--authors DIR`` (a checkout of github.com/FilippoAleotti/Reversing), their PSMNet and

@@ -57,9 +57,10 @@ class Conv3d(nn.Conv3d):
 
     PyTorch's choice of CPU kernel sends a float32 batch of one with a 3 x 3 x 3 kernel whose
     first four sizes (N x C x D x H) multiply to at most 20480 to its unvectorised
-    ``slow_conv3d``, made for small 2D inputs: on PSMNet's cost volumes that path is 11x
-    slower than oneDNN's (``benchmarks/backbones.py``, the eval rows). Batches of two and more
-    take oneDNN's kernel already. Same parameters and state dict; the results equal
+    ``slow_conv3d``, a rule made for small 2D inputs: PSMNet's eval of one 128 x 384 pair
+    with max_disp 64 (the synthetic frames) spent 2.24 s of its 2.75 s there, and takes 0.69 s
+    with oneDNN's kernel (one thread; ``benchmarks/steps.py``'s eval row). Batches of two and
+    more, and volumes as large as KITTI's, take oneDNN's kernel already. Same parameters and state dict; the results equal
     PyTorch's within float rounding. Traced, scripted, compiled or exported, under autocast,
     on other devices and dtypes, it is ``nn.Conv3d``.
     """
