@@ -52,9 +52,9 @@ LAYERS: dict[str, dict[str, float]] = {
         "revlight.testing": 1.9,  # the test kit: checks of every kind, above all of them
     },
     "tasks": {
-        "revlight.tasks": 2.0,  # the package and its helpers: common, frames, training, scoring
+        "revlight.tasks": 2.0,  # the package and its helpers: common, frames, trainers, scoring
         "revlight.tasks.common": 2.0,
-        "revlight.tasks.training": 2.1,
+        "revlight.tasks.trainers": 2.1,
         "revlight.tasks.frames": 2.2,
         "revlight.tasks.scoring": 2.3,
         **{f"revlight.tasks.{name}": 2.5 for name in (
@@ -186,7 +186,7 @@ def test_no_circle():
 
 @pytest.mark.parametrize("source, target, wrong", [
     ("revlight.registry", "revlight.plugins", True),  # the core imports no higher layer
-    ("revlight.backbones.module", "revlight.tasks.training", True),  # a component, a task
+    ("revlight.backbones.module", "revlight.tasks.trainers", True),  # a component, a task
     ("revlight.completion.module", "revlight.consensus", True),  # the next stage
     ("revlight.tasks.distill", "revlight.tasks.evaluate", True),  # a task, a peer task
     ("revlight.tasks.distill", "revlight.tasks.scoring", False),  # a task, the task helpers

@@ -1,5 +1,5 @@
 """What a Lightning user expects of a training (revlight/loggers.py, callbacks.py, optim.py,
-tasks/training.py): loggers with pictures, callbacks, optimisers and schedules, fine-tuning and
+tasks/trainers.py): loggers with pictures, callbacks, optimisers and schedules, fine-tuning and
 resuming from any checkpoint, on tiny synthetic data."""
 
 from __future__ import annotations

@@ -22,7 +22,7 @@ import torch
 from omegaconf import OmegaConf
 from torch.utils.data import DataLoader, Sampler
 
-from revlight.tasks.training import build_trainer
+from revlight.tasks.trainers import build_trainer
 
 log = logging.getLogger("revlight")
 

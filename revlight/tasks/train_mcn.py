@@ -27,7 +27,7 @@ from torch.utils.data import DataLoader, Subset
 from revlight.data.io import DataError
 from revlight.data.module import StereoDataModule, dataset_from_config
 from revlight.tasks.common import container, output_dir, require_proxies
-from revlight.tasks.training import (build_trainer, finish_training, load_initial_weights,
+from revlight.tasks.trainers import (build_trainer, finish_training, load_initial_weights,
                                      resume_checkpoint)
 
 log = logging.getLogger("revlight")

@@ -22,7 +22,7 @@ from omegaconf import OmegaConf
 from revlight.data.io import DataError
 from revlight.data.module import StereoDataModule
 from revlight.tasks.common import container, output_dir
-from revlight.tasks.training import (build_trainer, finish_training, load_initial_weights,
+from revlight.tasks.trainers import (build_trainer, finish_training, load_initial_weights,
                                      resume_checkpoint)
 
 log = logging.getLogger("revlight")

@@ -1,4 +1,5 @@
-"""What the training and prediction tasks share: the Trainer, checkpoints, resuming."""
+"""The Trainers of every task: what the training and prediction tasks share (the Trainer,
+checkpoints, resuming, initial weights, the end of a training)."""
 
 from __future__ import annotations
 
