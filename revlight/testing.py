@@ -242,8 +242,9 @@ def restored_registries(forget_modules: Iterable[str] = ()) -> Iterator[dict[str
 
     The installed plugins are loaded first, so they are there before and after. On exit the
     registries, the list of loaded plugins, and whether plugins were loaded are restored, and
-    modules imported inside the block whose names start with one of ``forget_modules`` are
-    dropped from ``sys.modules`` (fake plugin packages a test wrote, imported anew next time).
+    modules imported inside the block that belong to a plugin first loaded inside it, or whose
+    names start with one of ``forget_modules``, are dropped from ``sys.modules`` (fake plugin
+    packages a test wrote are imported anew next time).
 
     Yields:
         The process's registries, kind -> :class:`revlight.registry.Registry`.
@@ -260,13 +261,14 @@ def restored_registries(forget_modules: Iterable[str] = ()) -> Iterator[dict[str
         for kind, reg in REGISTRIES.items():
             if kind in saved:
                 reg.restore(saved[kind])
+        loaded_here = {p.value.partition(":")[0].partition(".")[0]
+                       for p in plugins._state.plugins if p not in saved_plugins}
         plugins._state.plugins[:] = saved_plugins
         plugins._state.loaded = saved_loaded
         plugins._state.loading = False
-        if prefixes:
-            for name in set(sys.modules) - saved_modules:
-                if name.startswith(prefixes):
-                    del sys.modules[name]
+        for name in set(sys.modules) - saved_modules:
+            if name.partition(".")[0] in loaded_here or (prefixes and name.startswith(prefixes)):
+                del sys.modules[name]
 
 
 # -- helpers of the checks --------------------------------------------------------------------

@@ -1,15 +1,7 @@
-"""Shared fixtures: restore the process-wide registries and plugin state after a test."""
+"""Shared fixtures: the test kit's, as a plugin's tests use them (``isolated_registries``
+restores the process-wide registries and plugin state after a test, and forgets the fake
+plugin packages a test wrote and loaded, so the next test imports them anew)."""
 
 from __future__ import annotations
 
-import pytest
-
-from revlight.testing import restored_registries
-
-
-@pytest.fixture
-def isolated_registries():
-    """Let a test register into the global registries and load fake plugins, then undo it
-    (the fake plugin packages, ``fakeplug*``, are imported anew by the next test)."""
-    with restored_registries(forget_modules=("fakeplug",)) as registries:
-        yield registries
+from revlight.testing import isolated_registries  # noqa: F401
