@@ -2,9 +2,9 @@
 # Training lengths come from the schedule group (schedule.*: the one the dataset config picks,
 # conf/schedule/), so the same experiment runs on the embedded data and on KITTI.
 name: pipeline          # registered task
-stages: [proxies, train_mcn, distill, train_stereo, evaluate]  # any of these and test_proxies, test_distill (Table 1 on the test data), run in data-flow order
+stages: [proxies, train_mcn, distill, train_stereo, evaluate]  # any of these, test_proxies, test_distill (Table 1 on the test data) and plugins' stages (task=list shows them), run in data-flow order
 cache_dir: null         # where the stage folders live (null: output_dir); shared, experiments reuse each other's stages
-supervision: consensus  # what train_stereo learns from: consensus, proxies, lidar, lidar_filtered, gt, photo
+supervision: consensus  # what train_stereo learns from: consensus, proxies, lidar, lidar_filtered, gt, photo, or a plugin stage's labels (revlight-opencv's inpainted)
 settings:               # per stage: a part of the config merged in for that stage only
   proxies: {}
   train_mcn:
