@@ -15,7 +15,6 @@ settings:               # per stage: a part of the config merged in for that sta
       width: ${schedule.mcn_width}  # MCN channel multiplier
     task:
       crop: ${schedule.mcn_crop}  # null: data.loader.crop
-      p: ${schedule.mcn_p}  # input-point probability while training
       lr: ${schedule.mcn_lr}  # Adam's rate
   distill: {}
   train_stereo:

@@ -1,7 +1,7 @@
 # Train the monocular completion network on proxies=DIR (the sparse D' of task=proxies).
 # Its length is the trainer's: trainer.max_steps=..., trainer.max_epochs=...
 name: train_mcn      # registered task
-p: 0.05              # probability of each proxy point being an input point per step (the authors' code: input_points 0.95 drops 95%; the paper's text: 1/1000)
+p: ${oc.select:schedule.mcn_p,0.05}  # probability of each proxy point being an input point per step: the schedule's (the authors' code: input_points 0.95 drops 95%; the paper's text: 1/1000)
 random_sampling: ${oc.select:consensus.random_sampling,true}  # R: false feeds all the proxies (MCN without R)
 proxies_right: null  # right-view proxies (<id>.png; task=proxies task.right=true), needed by views=authors (the pipeline sets it)
 views: authors       # training views: authors (the code: with p flip_p the right image is the reference, with the right-view proxies), mirror (the paper's text: the pair mirrored without swapping), none
