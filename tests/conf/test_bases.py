@@ -172,7 +172,7 @@ SCHEDULES = {
     "paper": PAPER,
     "synth": {**PAPER, "train_frames": 40, "mcn_steps": 2000, "mcn_epochs": -1,
               "mcn_crop": [128, 192], "mcn_width": 0.25,
-              "mcn_p": 0.05, "mcn_lr": 0.001, "stereo_steps": 250, "stereo_epochs": 11,
+              "mcn_p": 0.05, "mcn_lr": 0.001, "stereo_steps": 800, "stereo_epochs": 40,
               "stereo_crop": [64, 192], "stereo_milestones": [1000000], "test_split": "testing"},
     "kitti_raw": {**PAPER, "mcn_width": 1.0, "stereo_epochs": 11,
                   "stereo_milestones": [8], "stereo_crop": [192, 640]},

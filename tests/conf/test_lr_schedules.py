@@ -82,7 +82,7 @@ def test_the_stereo_rate_halves_after_epoch_8():
     ("kitti_raw", [(300, 5e-5), (400, 2.5e-5)], [(400, 5e-5)]),
     ("kitti2015", [(300, 5e-5), (400, 2.5e-5)], [(400, 5e-5)]),
     # the CPU schedule: the MCN's 2000 steps end it (no epoch limit), at rate 1e-3, halved
-    # at 0.6 and 0.8 of them; no stereo step in 220 steps
+    # at 0.6 and 0.8 of them; no stereo step in 800 steps
     ("synth", [(1200, 5e-4), (1600, 2.5e-4)], []),
 ])
 def test_the_pipeline_stages_keep_the_schedules(data, mcn_changes, stereo_changes):
