@@ -3,6 +3,7 @@
 The public API (see docs/architecture.md and docs/plugins.md)::
 
     import revlight
+    disparity = revlight.predict("left.png", "right.png", model="psmnet_kitti")  # H x W array
     revlight.available("matcher")
     matcher = revlight.build("matcher", "opencv_sgbm", max_disp=64)
     matching = matcher(left, right)          # revlight.Matching
@@ -42,12 +43,15 @@ __all__ = [
     "Matcher",
     "Matching",
     "RegistryError",
+    "accepts_arrays",
+    "as_image",
     "available",
     "build",
     "build_from_config",
     "compose",
     "describe",
     "load_backbone",
+    "predict",
     "register",
     "registry",
     "build_cost_volume",
@@ -62,16 +66,27 @@ _LAZY = {
     "winner_take_all": "revlight.matching.base",
     "build_cost_volume": "revlight.matching.base",
     "check_pair": "revlight.matching.base",
+    "as_image": "revlight.matching.base",
+    "accepts_arrays": "revlight.matching.base",
+    "predict": "revlight.inference",
     "compose": "revlight.app",
     "load_backbone": "revlight.backbones.loading",
 }
 
 
 def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_LAZY))
+    return sorted(set(globals()) | set(_LAZY) | set(_SUBMODULES))
+
+
+#: Submodules reachable as attributes without their own import (``revlight.viz``).
+_SUBMODULES = ("viz",)
 
 
 def __getattr__(name: str) -> Any:
+    if name in _SUBMODULES:
+        import importlib
+
+        return importlib.import_module(f"revlight.{name}")
     if name in _LAZY:
         import importlib
 

@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import os
+from pathlib import Path
+from typing import Any
+
 import numpy as np
 
 # The KITTI devkit's disparity colour map: (r, g, b) at eight control points, each point's
@@ -251,6 +255,34 @@ def frame_sheet(image: np.ndarray, prediction: np.ndarray, max_disp: float,
         rows.append(error_legend(width))
     rows.append(colour_bar(width, max_disp, "px"))
     return stack_rows(*rows)
+
+
+def save_disparity(path: str | os.PathLike, disparity: Any, max_disp: float | None = None) -> Path:
+    """Write a disparity map as a picture, atomically: the KITTI colours (invalid pixels
+    black) above the colour bar of their scale.
+
+    Args:
+        path: the PNG to write.
+        disparity: H x W in pixels (a numpy array, or a tensor with single-element leading
+            dimensions), 0 = invalid.
+        max_disp: the top of the scale, px (default: the map's largest value).
+
+    Returns:
+        ``path``.
+    """
+    from revlight.data.io import write_image
+
+    array = np.asarray(disparity.detach().cpu() if hasattr(disparity, "detach") else disparity,
+                       np.float64)
+    if array.ndim > 2 and all(n == 1 for n in array.shape[:-2]):
+        array = array.reshape(array.shape[-2:])
+    if array.ndim != 2:
+        raise ValueError(f"a disparity map is H x W, got shape {array.shape}")
+    valid = np.isfinite(array) & (array > 0)
+    top = float(max_disp) if max_disp is not None else (
+        float(array[valid].max()) if valid.any() else 1.0)
+    picture = stack_rows(colorize_disparity(array, top), colour_bar(array.shape[1], top, "px"))
+    return write_image(path, picture)
 
 
 def variance_sheet(image: np.ndarray, consensus: np.ndarray, variance: np.ndarray,

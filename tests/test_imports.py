@@ -49,6 +49,7 @@ LAYERS: dict[str, dict[str, float]] = {
         "revlight.completion": 1.6,
         "revlight.consensus": 1.7,
         "revlight.backbones": 1.8,
+        "revlight.inference": 1.85,  # revlight.predict: a network's map for a pair
         "revlight.testing": 1.9,  # the test kit: checks of every kind, above all of them
     },
     "tasks": {

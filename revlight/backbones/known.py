@@ -64,6 +64,19 @@ KNOWN: dict[str, KnownCheckpoint] = {
 }
 
 
+#: Short names: ``psmnet_kitti`` for ``reversing_psmnet_kitti`` and so on.
+ALIASES: dict[str, str] = {name.removeprefix("reversing_"): name for name in KNOWN}
+
+
+def canonical(name: str, known: dict[str, KnownCheckpoint] | None = None) -> str | None:
+    """The known checkpoint ``name`` or its short name stands for, or None."""
+    table = known or KNOWN
+    if name in table:
+        return name
+    full = ALIASES.get(name)
+    return full if full in table else None
+
+
 def checkpoint_dir() -> Path:
     """Where downloaded checkpoints are looked for: ``$REVLIGHT_CHECKPOINTS`` or
     ``~/.cache/revlight/checkpoints``."""
@@ -81,14 +94,24 @@ def sha256_of(path: Path) -> str:
 
 def resolve(name: str, known: dict[str, KnownCheckpoint] | None = None
             ) -> tuple[Path, KnownCheckpoint]:
-    """The verified file of the known checkpoint ``name``, and its entry.
+    """The verified file of the known checkpoint ``name`` (or its short name), and its entry.
+
+    The file is ``<checkpoint dir>/<name><suffix>``, under the full name or the short one.
 
     Raises:
         DataError: the file has not been downloaded (saying from where and to where), or its
             sha256 is not the recorded one.
     """
-    entry = (known or KNOWN)[name]
-    path = checkpoint_dir() / f"{name}{entry.suffix}"
+    table = known or KNOWN
+    full = canonical(name, table)
+    if full is None:
+        raise KeyError(f"no known checkpoint '{name}': the known ones are "
+                       f"{', '.join(sorted(table))} (or without 'reversing_')")
+    entry, folder = table[full], checkpoint_dir()
+    names = [full] + [short for short, long in ALIASES.items() if long == full]
+    path = next((folder / f"{n}{entry.suffix}" for n in names
+                 if (folder / f"{n}{entry.suffix}").is_file()), folder / f"{full}{entry.suffix}")
+    name = full
     if not path.is_file():
         raise DataError(path, f"the known checkpoint '{name}' ({entry.backbone}) is not "
                               f"downloaded: get it from {entry.url} and save it as this file "
@@ -104,8 +127,11 @@ def resolve(name: str, known: dict[str, KnownCheckpoint] | None = None
 
 def describe() -> str:
     """The known checkpoints as a markdown table (name, network, arguments, file, url)."""
-    rows = ["| name | backbone | arguments | saved as | url |", "|:--|:--|:--|:--|:--|"]
+    rows = ["| name | short name | backbone | arguments | saved as | url |",
+            "|:--|:--|:--|:--|:--|:--|"]
+    short = {long: alias for alias, long in ALIASES.items()}
     for name, entry in KNOWN.items():
         args = ", ".join(f"{k}={v}" for k, v in entry.arguments.items())
-        rows.append(f"| {name} | {entry.backbone} | {args} | {name}{entry.suffix} | {entry.url} |")
+        rows.append(f"| {name} | {short.get(name, '')} | {entry.backbone} | {args} | "
+                    f"{name}{entry.suffix} | {entry.url} |")
     return "\n".join(rows)

@@ -33,8 +33,9 @@ from torch import Tensor, nn
 from revlight.checkpoints import read_checkpoint
 from revlight.data.io import DataError
 
-__all__ = ["backbone_from_checkpoint", "load_backbone", "load_state_dict_checked",
-           "read_checkpoint", "read_state_dict", "state_dict_of"]
+__all__ = ["backbone_from_checkpoint", "load_backbone", "load_network",
+           "load_state_dict_checked", "read_checkpoint", "read_state_dict", "state_dict_of",
+           "trained_network"]
 
 _DATA_PARALLEL = "module."
 _LIGHTNING = "backbone."
@@ -114,12 +115,14 @@ def load_state_dict_checked(
     model.load_state_dict(state, strict=True)
 
 
-def load_backbone(name: str, path: str | os.PathLike, **kwargs: object) -> nn.Module:
+def load_backbone(name: str, path: str | os.PathLike | None = None, **kwargs: object) -> nn.Module:
     """Build backbone ``name`` and load its weights from ``path``; returned in eval mode.
 
     Args:
         name: a registered backbone (``psmnet``, ``gwcnet``, ``iresnet``, ``stereodepth``,
-            or a plugin's).
+            or a plugin's); without ``path``, a released checkpoint's name instead
+            (``reversing_psmnet_kitti`` or ``psmnet_kitti``, docs/models.md), read from the
+            checkpoint folder, or a revlight checkpoint file, which names its network.
         path: the authors' released checkpoint, a revlight checkpoint, or a state_dict file.
         **kwargs: the backbone's constructor arguments (e.g. ``max_disp=192``).
 
@@ -132,9 +135,77 @@ def load_backbone(name: str, path: str | os.PathLike, **kwargs: object) -> nn.Mo
     Example::
 
         net = revlight.load_backbone("psmnet", "psmnet_kitti.tar", max_disp=192)
+        net = revlight.load_backbone("psmnet_kitti")   # saved in ~/.cache/revlight/checkpoints
         disparity = net(left, right)[0]          # B x 1 x H x W
     """
+    if path is None:
+        return load_network(name, **kwargs)
     return backbone_from_checkpoint(name, read_checkpoint(path), path, **kwargs)
+
+
+def trained_network(folder: Path) -> Path:
+    """The stereo network a pipeline run trained: ``<folder>/stages.json``'s ``train_stereo``
+    stage's ``checkpoints/last.ckpt`` (``ckpt=outputs/experiments/psmnet_mcn_bmw``).
+
+    Raises:
+        DataError: the folder is no pipeline run's, or its run trained no stereo network.
+    """
+    import json
+
+    stages = folder / "stages.json"
+    if not stages.is_file():
+        raise DataError(folder, "is a folder without stages.json: ckpt= takes a checkpoint "
+                                "file or the folder of a pipeline run (an experiment's)")
+    stage = json.loads(stages.read_text()).get("train_stereo")
+    if stage is None:
+        raise DataError(stages, "names no train_stereo stage: this run trained no stereo network")
+    return Path(stage["folder"]) / "checkpoints" / "last.ckpt"
+
+
+def load_network(model: str | os.PathLike, backbone: str | Mapping[str, Any] | None = None,
+                 **arguments: Any) -> nn.Module:
+    """The stereo network ``model`` names, in eval mode on the CPU: what ``ckpt=`` loads.
+
+    Args:
+        model: a released checkpoint's name (``revlight.backbones.known``: its downloaded,
+            verified file and the network its entry names), a revlight checkpoint (which names
+            its network), the authors' format or a state_dict (``backbone`` names the network),
+            or a pipeline run's folder (the network it trained).
+        backbone: the network's name or its config (``{"name": ..., "max_disp": ...}``) where
+            the file does not say it; with a known checkpoint it must be the entry's.
+        **arguments: constructor arguments that override the file's (``max_disp=...``).
+
+    Raises:
+        DataError: the file is missing or unreadable, does not say which network it holds and
+            no ``backbone`` is given, holds another network than ``backbone``, or does not fit.
+    """
+    from revlight.backbones import known
+
+    chosen = {"name": backbone} if isinstance(backbone, str) else (
+        dict(backbone) if backbone is not None else None)
+    path, entry = Path(model), None
+    if not path.exists() and known.canonical(str(model)) is not None:
+        path, entry = known.resolve(str(model))
+    if path.is_dir():
+        path = trained_network(path)
+    checkpoint = read_checkpoint(path)
+    hparams = checkpoint.get("hyper_parameters") if isinstance(checkpoint, dict) else None
+    if entry is not None:
+        params = {"name": entry.backbone, **entry.arguments}
+        if chosen is not None:
+            if chosen["name"] != entry.backbone:
+                raise DataError(path, f"holds a {entry.backbone}, not the chosen "
+                                      f"backbone={chosen['name']}: leave backbone= out")
+            params = {**chosen, **entry.arguments}
+    elif isinstance(hparams, dict) and isinstance(hparams.get("backbone"), dict):
+        params = dict(hparams["backbone"])
+    elif chosen is not None:
+        params = chosen
+    else:
+        raise DataError(path, "does not say which network it holds: name it (backbone=NAME)")
+    params.update(arguments)
+    name = params.pop("name")
+    return backbone_from_checkpoint(name, checkpoint, path, **params)
 
 
 def backbone_from_checkpoint(name: str, checkpoint: Any, path: str | os.PathLike,

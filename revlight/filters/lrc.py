@@ -5,7 +5,7 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
-from revlight.matching.base import Matcher, Matching
+from revlight.matching.base import Matcher, Matching, accepts_arrays
 
 
 def left_right_check(
@@ -59,6 +59,7 @@ class LeftRightCheck:
     def __repr__(self) -> str:
         return f"LeftRightCheck(tolerance={self.tolerance})"
 
+    @accepts_arrays
     def __call__(
         self, matching: Matching, left: Tensor, right: Tensor, matcher: Matcher | None = None
     ) -> Tensor:

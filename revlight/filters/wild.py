@@ -17,7 +17,7 @@ from torch import Tensor
 
 from revlight import native as native_kernels
 from revlight.filters import confidence
-from revlight.matching.base import Matcher, Matching
+from revlight.matching.base import Matcher, Matching, accepts_arrays
 
 #: Every measure WILD knows, in the paper's order; the binary ones are flags, not ranks.
 MEASURES: tuple[str, ...] = ("da", "ds", "lrc", "apkr", "dsm", "uc", "med")
@@ -221,6 +221,7 @@ class WILD:
         radius = (cost.shape[1] - 1) // 2  # max_disp // 2, as the authors'
         return self_cost_min(left, radius=radius), self_cost_min(right, radius=radius)
 
+    @accepts_arrays
     def __call__(
         self, matching: Matching, left: Tensor, right: Tensor, matcher: Matcher | None = None
     ) -> Tensor:

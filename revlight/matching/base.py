@@ -9,8 +9,12 @@ disparities for both views, so a new matcher implements ``cost_volume`` alone.
 from __future__ import annotations
 
 import dataclasses
+import functools
+import os
 from collections.abc import Callable
+from typing import Any
 
+import numpy as np
 import torch
 from torch import Tensor
 
@@ -45,6 +49,86 @@ class Matching:
     disparity: Tensor
     disparity_right: Tensor | None = None
     cost: Tensor | None = None
+
+
+#: Scale of the integer image types an array may have: value / scale is in [0, 1].
+_INTEGER_SCALES = {np.dtype(np.uint8): 255.0, np.dtype(np.uint16): 65535.0}
+
+
+def as_image(image: Any, view: str = "left") -> Tensor:
+    """An image as the matchers take it, B x C x H x W float32 in [0, 1].
+
+    A tensor is returned as it is (:func:`check_pair` checks it). A numpy array is an RGB
+    image H x W x 3, a grey one H x W or H x W x 1, or a batch B x H x W x C: uint8 (divided
+    by 255), uint16 (by 65535) or float in [0, 1]. A path (``str`` or ``os.PathLike``) is read
+    with :func:`revlight.data.io.read_image` (8- or 16-bit PNG, JPEG, ...; colour as RGB).
+
+    Raises:
+        TypeError: neither a tensor, an array nor a path; an array of another type.
+        ValueError: an array of another shape, or float values outside [0, 1].
+        revlight.data.io.DataError: a path that is missing or not an image.
+    """
+    if isinstance(image, Tensor):
+        return image
+    if isinstance(image, (str, os.PathLike)):
+        from revlight.data.io import read_image
+
+        image = read_image(image)
+    if not isinstance(image, np.ndarray):
+        raise TypeError(f"the {view} image must be a torch.Tensor, a numpy array or a path, got "
+                        f"{type(image).__name__}")
+    array = image[:, :, None] if image.ndim == 2 else image
+    if array.ndim == 3:
+        array = array[None]
+    if array.ndim != 4 or array.shape[3] not in (1, 3):
+        raise ValueError(f"the {view} image array must be H x W x 3 (RGB), H x W (grey) or "
+                         f"B x H x W x C, got shape {image.shape}")
+    if array.dtype in _INTEGER_SCALES:
+        scaled = array.astype(np.float32) / _INTEGER_SCALES[array.dtype]
+    elif np.issubdtype(array.dtype, np.floating):
+        scaled = array.astype(np.float32, copy=False)
+        low, high = (float(scaled.min()), float(scaled.max())) if scaled.size else (0.0, 0.0)
+        if low < 0.0 or high > 1.0:
+            raise ValueError(f"the {view} image array is float with values in [{low:g}, "
+                             f"{high:g}]; float images must be in [0, 1] (pass uint8 as "
+                             "read, or divide by 255)")
+    else:
+        raise TypeError(f"the {view} image array must be uint8, uint16 or float in [0, 1], "
+                        f"got {array.dtype}")
+    return torch.from_numpy(np.ascontiguousarray(scaled.transpose(0, 3, 1, 2)))
+
+
+def accepts_arrays(method: Callable) -> Callable:
+    """Decorate a matcher's ``__call__`` / ``cost_volume(left, right)`` or a filter's
+    ``__call__(matching, left, right, matcher)``: numpy arrays and paths given as ``left`` and
+    ``right`` become tensors (:func:`as_image`) before ``method`` runs. Every subclass of
+    :class:`Matcher` has its two methods decorated already."""
+    if getattr(method, "accepts_arrays", False):
+        return method
+    position = 1 if method.__name__ == "__call__" and _takes_matching(method) else 0
+
+    @functools.wraps(method)
+    def wrapper(self: Any, *args: Any, **kwargs: Any) -> Any:
+        args = list(args)
+        for offset, view in enumerate(("left", "right")):
+            index = position + offset
+            if index < len(args):
+                if args[index] is not None and not isinstance(args[index], Tensor):
+                    args[index] = as_image(args[index], view)
+            elif kwargs.get(view) is not None and not isinstance(kwargs[view], Tensor):
+                kwargs[view] = as_image(kwargs[view], view)
+        return method(self, *args, **kwargs)
+
+    wrapper.accepts_arrays = True  # type: ignore[attr-defined]
+    return wrapper
+
+
+def _takes_matching(method: Callable) -> bool:
+    """Whether ``method``'s first argument after ``self`` is a filter's ``matching``."""
+    import inspect
+
+    names = list(inspect.signature(method).parameters)
+    return len(names) > 1 and names[1] == "matching"
 
 
 def check_pair(left: Tensor, right: Tensor) -> None:
@@ -190,11 +274,19 @@ class Matcher:
 
     Subclasses implement :meth:`cost_volume`; calling the matcher runs it and the shared
     winner-take-all. A matcher with no cost volume (a wrapped library) overrides
-    ``__call__`` instead and returns ``Matching(..., cost=None)``.
+    ``__call__`` instead and returns ``Matching(..., cost=None)``. Both methods of every
+    subclass take numpy arrays and paths as well as tensors (:func:`accepts_arrays`); the
+    result holds tensors.
 
     Args:
         max_disp: the largest candidate disparity; the volume has ``max_disp + 1`` candidates.
     """
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        for name in ("__call__", "cost_volume"):
+            if name in cls.__dict__:
+                setattr(cls, name, accepts_arrays(cls.__dict__[name]))
 
     def __init__(self, max_disp: int = 192) -> None:
         if isinstance(max_disp, bool) or not isinstance(max_disp, int) or max_disp < 1:
@@ -204,14 +296,17 @@ class Matcher:
     def __repr__(self) -> str:
         return f"{type(self).__name__}(max_disp={self.max_disp})"
 
+    @accepts_arrays
     def cost_volume(self, left: Tensor, right: Tensor) -> Tensor:
         """Matching costs B x (max_disp+1) x H x W of a pair B x C x H x W (lower = better)."""
         raise NotImplementedError(
             f"{type(self).__name__} implements neither cost_volume(left, right) nor __call__"
         )
 
+    @accepts_arrays
     def __call__(self, left: Tensor, right: Tensor) -> Matching:
-        """Match a pair: B x 3 x H x W float32 in [0, 1] each -> :class:`Matching`."""
+        """Match a pair: B x 3 x H x W float32 in [0, 1] each (or what :func:`as_image`
+        takes: numpy arrays, paths) -> :class:`Matching`."""
         check_pair(left, right)
         cost = self.cost_volume(left, right)
         batch, _, height, width = left.shape

@@ -61,57 +61,14 @@ def require_proxies(cfg: Any, task: str) -> Path:
     return folder
 
 
-def trained_network(folder: Path) -> Path:
-    """The stereo network a pipeline run trained: ``<folder>/stages.json``'s ``train_stereo``
-    stage's ``checkpoints/last.ckpt`` (``ckpt=outputs/experiments/psmnet_mcn_bmw``).
-
-    Raises:
-        DataError: the folder is no pipeline run's, or its run trained no stereo network.
-    """
-    stages = folder / "stages.json"
-    if not stages.is_file():
-        raise DataError(folder, "is a folder without stages.json: ckpt= takes a checkpoint "
-                                "file or the folder of a pipeline run (an experiment's)")
-    stage = json.loads(stages.read_text()).get("train_stereo")
-    if stage is None:
-        raise DataError(stages, "names no train_stereo stage: this run trained no stereo network")
-    return Path(stage["folder"]) / "checkpoints" / "last.ckpt"
-
-
 def load_model(cfg: Any) -> Any:
-    """The backbone of ``cfg.ckpt`` in eval mode: a revlight checkpoint names its network;
-    other formats take the ``backbone`` config's; a known checkpoint's name
-    (``revlight.backbones.known``) its downloaded, verified file and its entry's network; a
-    pipeline run's folder the network it trained (:func:`trained_network`)."""
-    from omegaconf import OmegaConf
-
-    from revlight.backbones import known
-    from revlight.backbones.loading import backbone_from_checkpoint
-    from revlight.checkpoints import read_checkpoint
+    """The backbone of ``cfg.ckpt`` in eval mode (:func:`revlight.backbones.loading.load_network`:
+    a revlight checkpoint names its network; other formats take the ``backbone`` config's; a
+    known checkpoint's name its downloaded, verified file and its entry's network; a pipeline
+    run's folder the network it trained)."""
+    from revlight.backbones.loading import load_network
 
     if cfg.get("ckpt") is None:
         raise DataError(Path("."), "this task needs ckpt=PATH (a train_stereo checkpoint or "
                                    "released weights with backbone=NAME)")
-    path, entry = Path(cfg.ckpt), None
-    if not path.exists() and str(cfg.ckpt) in known.KNOWN:
-        path, entry = known.resolve(str(cfg.ckpt))
-    if path.is_dir():
-        path = trained_network(path)
-    checkpoint = read_checkpoint(path)
-    hparams = checkpoint.get("hyper_parameters") if isinstance(checkpoint, dict) else None
-    if entry is not None:
-        params = {"name": entry.backbone, **entry.arguments}
-        if cfg.get("backbone") is not None:
-            chosen = OmegaConf.to_container(cfg.backbone, resolve=True)
-            if chosen["name"] != entry.backbone:
-                raise DataError(path, f"holds a {entry.backbone}, not the chosen "
-                                      f"backbone={chosen['name']}: leave backbone= out")
-            params = {**chosen, **entry.arguments}
-    elif isinstance(hparams, dict) and isinstance(hparams.get("backbone"), dict):
-        params = dict(hparams["backbone"])
-    elif cfg.get("backbone") is not None:
-        params = OmegaConf.to_container(cfg.backbone, resolve=True)
-    else:
-        raise DataError(path, "does not say which network it holds: add backbone=NAME")
-    name = params.pop("name")
-    return backbone_from_checkpoint(name, checkpoint, path, **params)
+    return load_network(cfg.ckpt, container(cfg.get("backbone")))
