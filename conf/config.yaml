@@ -37,7 +37,10 @@ sweep_dir: null  # a multirun's sweep folder (task=report)
 
 hydra:
   run:
-    dir: outputs/${task.name}/${now:%Y-%m-%d_%H-%M-%S}  # one folder per run
+    # one folder per run: output_dir=X when given (its .hydra/ and revlight.log beside the
+    # outputs), else outputs/<task>/<time>; task=list writes nothing (revlight/_hydra.py)
+    dir: ${revlight.run_dir:${task.name},${hydra.overrides.task},outputs/${task.name}/${now:%Y-%m-%d_%H-%M-%S}}
+  output_subdir: ${revlight.record_dir:${task.name}}  # the run's config and overrides: .hydra
   sweep:
     dir: multirun/${task.name}/${now:%Y-%m-%d_%H-%M-%S}  # one folder per sweep
     subdir: ${hydra.job.num}  # one subfolder per job of the sweep
@@ -50,3 +53,7 @@ hydra:
     handlers:
       console:
         stream: ext://sys.stderr  # logs to stderr; stdout holds what a task prints
+      file:
+        delay: true  # opened on the first line it logs: none for a task that writes nothing
+    root:
+      handlers: ${revlight.log_handlers:${task.name}}

@@ -4,7 +4,8 @@ Hydra's compose API over them from anywhere, a running app included."""
 from __future__ import annotations
 
 import contextlib
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
+from typing import Any
 
 from hydra.core.config_search_path import ConfigSearchPath
 from hydra.core.plugins import Plugins
@@ -26,8 +27,49 @@ class RevlightSearchPath(SearchPathPlugin):
 
 
 def install_search_path() -> None:
-    """Make Hydra search every plugin's ``conf/`` folder after revlight's own configs."""
+    """Make Hydra search every plugin's ``conf/`` folder after revlight's own configs, and
+    install the resolvers its run folders use."""
     Plugins.instance().register(RevlightSearchPath)
+    install_resolvers()
+
+
+#: Tasks that write nothing: no run folder, no ``.hydra`` record, no log file.
+WRITES_NOTHING = ("list",)
+
+
+def run_dir(task: str, overrides: Sequence[Any], default: str) -> str:
+    """``hydra.run.dir``: the ``output_dir=X`` of the command line, so the run's record
+    (``.hydra/``) and log go beside its outputs; else ``default``; ``.`` for a task that writes
+    nothing (``task=list``)."""
+    if task in WRITES_NOTHING:
+        return "."
+    for item in reversed([str(o) for o in overrides]):
+        key, sep, value = item.partition("=")
+        if sep and key.lstrip("+~") == "output_dir" and value.strip("'\"") not in ("", "null"):
+            return value.strip("'\"")
+    return default
+
+
+def record_dir(task: str) -> str | None:
+    """``hydra.output_subdir``: the run's config and overrides, none for ``task=list``."""
+    return None if task in WRITES_NOTHING else ".hydra"
+
+
+def log_handlers(task: str) -> list[str]:
+    """The root logger's handlers: the console, and the run folder's log file unless the task
+    writes nothing."""
+    return ["console"] if task in WRITES_NOTHING else ["console", "file"]
+
+
+def install_resolvers() -> None:
+    """``revlight.run_dir``, ``revlight.record_dir``, ``revlight.log_handlers`` (the run
+    folder's, read by ``conf/config.yaml``'s ``hydra`` block)."""
+    from omegaconf import OmegaConf
+
+    for name, function in (("revlight.run_dir", run_dir), ("revlight.record_dir", record_dir),
+                           ("revlight.log_handlers", log_handlers)):
+        if not OmegaConf.has_resolver(name):
+            OmegaConf.register_new_resolver(name, function)
 
 
 @contextlib.contextmanager

@@ -144,3 +144,30 @@ def test_a_full_disk_is_one_line_and_leaves_no_temporary_file(tmp_path):
     assert result.returncode == 1 and "Traceback" not in result.stderr, result.stderr
     assert "error: [Errno 28] No space left on device" in result.stderr
     assert not list((tmp_path / "o").rglob("*.tmp"))
+
+
+def _files(folder: Path) -> list[str]:
+    return sorted(str(p.relative_to(folder)) for p in folder.rglob("*") if p.is_file())
+
+
+def test_output_dir_is_the_run_folder_and_task_list_writes_nothing(tmp_path):
+    command = [sys.executable, "-m", "revlight"]
+    run = lambda *args: subprocess.run([*command, *args], capture_output=True, text=True,  # noqa: E731
+                                       cwd=tmp_path, timeout=120)
+    listed = run("task=list")
+    assert listed.returncode == 0, listed.stderr
+    assert _files(tmp_path) == []  # no outputs/, no .hydra, no log
+    made = run("task=synth", "output_dir=mine", f"data.root={tmp_path / 'data'}",
+               "data.n_train=1", "data.n_test=1")
+    assert made.returncode == 0, made.stderr
+    assert not (tmp_path / "outputs").exists()
+    assert _files(tmp_path / "mine") == [".hydra/config.yaml", ".hydra/hydra.yaml",
+                                         ".hydra/overrides.yaml", "revlight.log"]
+    assert "output_dir=mine" in (tmp_path / "mine" / ".hydra" / "overrides.yaml").read_text()
+    assert "running task 'synth'" in (tmp_path / "mine" / "revlight.log").read_text()
+    assert "output_dir: mine" in (tmp_path / "mine" / ".hydra" / "config.yaml").read_text()
+    default = run("task=synth", f"data.root={tmp_path / 'data'}", "data.n_train=1",
+                  "data.n_test=1")
+    assert default.returncode == 0, default.stderr
+    (folder,) = (tmp_path / "outputs" / "synth").iterdir()  # outputs/<task>/<time> otherwise
+    assert (folder / ".hydra" / "config.yaml").is_file() and (folder / "revlight.log").is_file()

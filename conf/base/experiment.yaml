@@ -6,4 +6,4 @@ defaults:
 
 hydra:
   run:
-    dir: outputs/experiments/${experiment_name}  # fixed: a rerun reuses the finished stages
+    dir: ${revlight.run_dir:${task.name},${hydra.overrides.task},outputs/experiments/${experiment_name}}  # fixed (output_dir=X when given): a rerun reuses the finished stages
