@@ -1,6 +1,6 @@
 """Training loggers chosen by the ``logger`` config group, and pictures sent to them.
 
-``logger.name`` picks a registered ``logger`` (the built-ins below are Lightning's loggers,
+``logger=NAME`` picks a registered ``logger`` (the built-ins below are Lightning's loggers,
 each writing under the task's output_dir; a plugin may register more):
 
 - ``csv`` (default): ``CSVLogger``, ``output_dir/logs/version_N/metrics.csv``; no extra
@@ -13,13 +13,16 @@ each writing under the task's output_dir; a plugin may register more):
   ``logger.tracking_uri`` (null: ``output_dir/mlruns``, a local file store).
 - ``none``: no logger.
 
-The other keys of the ``logger`` config are the logger's own arguments. A ``logger`` factory
+Each option's settings sit under its name (``logger.wandb.offline=true``), so a list selects
+several at once: ``logger=[tensorboard,csv]``. The other keys of a logger's settings are the
+logger's own arguments. A ``logger`` factory
 takes ``save_dir`` (the task's output_dir) and returns a Lightning ``Logger``, or None.
 """
 
 from __future__ import annotations
 
 import importlib.util
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -48,9 +51,29 @@ def require_package(module: str, extra: str, what: str) -> None:
             f"pip install 'revlight[{extra}]' (or pip install {module})")
 
 
+def logger_specs(logger_cfg: Any) -> list[dict[str, Any]]:
+    """The loggers a ``logger`` config names, each ``{"name": NAME, **options}``.
+
+    The built-in options put their settings under their name (``{csv: {name: csv}}``), so
+    ``logger=[tensorboard,csv]`` selects both; an option written flat (``{name: NAME, ...}``,
+    as a plugin's may be) is one logger, and may sit beside them.
+    """
+    if logger_cfg is None:
+        return []
+    options = dict(logger_cfg)
+    flat = {k: v for k, v in options.items()
+            if not (isinstance(v, Mapping) and ("name" in v or "type" in v))}
+    specs = [dict(flat)] if ("name" in flat or "type" in flat) else []
+    if not specs and flat:
+        raise ValueError(f"logger settings {sorted(flat)} belong to no logger: set them under "
+                         f"the logger's name (logger.csv.KEY=VALUE)")
+    specs += [dict(v) for k, v in options.items() if k not in flat]
+    return specs
+
+
 def build_logger(logger_cfg: Any, output_dir: str) -> Any:
-    """The Lightning logger the ``logger`` config names (a registered ``logger``), writing
-    under ``output_dir``, or False for none.
+    """The Lightning logger(s) the ``logger`` config names (registered ``logger``s), writing
+    under ``output_dir``: one, a list where it names several, or False for none.
 
     Raises:
         RegistryError: an unknown name, listing the registered ones.
@@ -58,10 +81,16 @@ def build_logger(logger_cfg: Any, output_dir: str) -> Any:
     """
     from revlight.registry import build
 
-    options = dict(logger_cfg) if logger_cfg is not None else {"name": "none"}
-    name = options.pop("name", None) or options.pop("type", "none")  # type: the older key
-    options = {k: v for k, v in options.items() if v is not None}
-    return build("logger", name, save_dir=output_dir, **options) or False
+    built = []
+    for options in logger_specs(logger_cfg):
+        name = options.pop("name", None) or options.pop("type", "none")  # type: the older key
+        options = {k: v for k, v in options.items() if v is not None}
+        logger = build("logger", name, save_dir=output_dir, **options)
+        if logger is not None:
+            built.append(logger)
+    if not built:
+        return False
+    return built[0] if len(built) == 1 else built
 
 
 def _needs(name: str) -> None:

@@ -171,3 +171,20 @@ def test_output_dir_is_the_run_folder_and_task_list_writes_nothing(tmp_path):
     assert default.returncode == 0, default.stderr
     (folder,) = (tmp_path / "outputs" / "synth").iterdir()  # outputs/<task>/<time> otherwise
     assert (folder / ".hydra" / "config.yaml").is_file() and (folder / "revlight.log").is_file()
+
+
+def test_lightning_lines_are_printed_once_without_tips(tmp_path):
+    data = [f"data.root={tmp_path / 'data'}", "debug=tiny"]
+    made = revlight_cli("task=synth", *data, tmp_path=tmp_path)
+    assert made.returncode == 0, made.stderr
+    trained = revlight_cli("task=train_stereo", *data, "backbone=stereodepth",
+                           "trainer.accelerator=cpu", f"output_dir={tmp_path / 'train'}",
+                           f"proxies={tmp_path / 'data' / 'training' / 'disp_occ_0'}",
+                           tmp_path=tmp_path)
+    assert trained.returncode == 0, trained.stderr
+    lines = [line for line in trained.stderr.splitlines() if "it/s" not in line]
+    assert sum("GPU available" in line for line in lines) == 1
+    assert not any("litlogger" in line or "Tip:" in line for line in lines)
+    assert not any("LeafSpec" in line or "weights_only" in line for line in lines)
+    log = (tmp_path / "run" / "revlight.log").read_text()  # hydra.run.dir, given above
+    assert "GPU available" in log  # Lightning's lines reach the run's log file too

@@ -69,6 +69,27 @@ def test_tensorboard_event_file_holds_the_scalars_and_sample_sheets(root, tmp_pa
     assert (images[0].width, images[0].height) == (256, 128)
 
 
+def test_two_loggers_at_once_both_log_the_run(root, tmp_path):
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    train(root, tmp_path, "logger=[tensorboard,csv]", "trainer.max_steps=3",
+          "trainer.log_every_n_steps=1", "logger.tensorboard.version=tb")
+    (events,) = (tmp_path / "logs").glob("tb/events.out.tfevents.*")
+    acc = EventAccumulator(str(events), size_guidance={"scalars": 0})
+    acc.Reload()
+    assert [e.step for e in acc.Scalars("train/loss")] == [0, 1, 2]
+    rows = [r for r in csv_rows(tmp_path) if r.get("train/loss")]
+    assert [int(r["step"]) for r in rows] == [0, 1, 2]
+    values = [e.value for e in acc.Scalars("train/loss")]
+    assert [float(r["train/loss"]) for r in rows] == pytest.approx(values, rel=1e-6)
+
+
+def test_logger_settings_outside_a_logger_are_named():
+    with pytest.raises(ValueError, match=r"logger settings \['version'\] belong to no logger: "
+                                         r"set them under the logger's name"):
+        build_logger({"csv": {"name": "csv"}, "version": 3}, ".")
+
+
 @pytest.mark.parametrize("kind", ["wandb", "mlflow"])
 def test_a_missing_logger_package_names_the_install_line(kind, monkeypatch):
     import importlib.util
@@ -138,7 +159,7 @@ def test_early_stopping_stops_when_the_metric_stalls(root, tmp_path):
 def test_extra_callbacks_by_target(root, tmp_path):
     # Lightning's Timer with no time left stops the training before its first step
     timer = "{_target_: lightning.pytorch.callbacks.Timer, duration: {seconds: 0}}"
-    for option in (f"+callbacks.extra.timer={timer}", f"+trainer.callbacks=[{timer}]"):
+    for option in (f"+callbacks.extra.timer={timer}", f"trainer.callbacks=[{timer}]"):
         result = train(root, tmp_path / option[1:8], "trainer.max_steps=4", option)
         assert result["steps"] == 0, option
     cfg = revlight.compose(["+callbacks.extra.bad={name: x}"])

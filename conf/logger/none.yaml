@@ -1,2 +1,3 @@
 # No training logger.
-name: none  # nothing is logged
+none:
+  name: none  # nothing is logged

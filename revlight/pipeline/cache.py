@@ -22,6 +22,12 @@ log = logging.getLogger("revlight")
 STAGE_FILE = "stage.json"
 
 
+#: The trainer keys hashed even when null: the two the trainer config listed as null before it
+#: listed every Trainer keyword. The others are hashed only when set, so listing them (null:
+#: Lightning's default) left every stage's key, and so every finished stage, as it was.
+_TRAINER_NULLS_HASHED = ("val_check_interval", "gradient_clip_val")
+
+
 def stage_key(stage_cfg: DictConfig, stage: str, reads: tuple[str, ...],
               upstream: dict[str, str]) -> str:
     """A short hash of what the stage reads: its task settings, the top-level keys ``reads``
@@ -32,6 +38,9 @@ def stage_key(stage_cfg: DictConfig, stage: str, reads: tuple[str, ...],
         # The scale reaches a stage through the components' configs and the schedule through
         # its settings (trainer, task, data.limit), both hashed resolved.
         values["data"] = {k: v for k, v in values["data"].items() if k != "scale"}
+    if isinstance(values.get("trainer"), dict):
+        values["trainer"] = {k: v for k, v in values["trainer"].items()
+                             if v is not None or k in _TRAINER_NULLS_HASHED}
     values["task"] = resolved["task"]
     blob = json.dumps({"stage": stage, "reads": values, "upstream": upstream}, sort_keys=True,
                       default=str)

@@ -15,9 +15,44 @@ log = logging.getLogger("revlight")
 
 
 def trainer_arguments(cfg: Any) -> dict[str, Any]:
-    """The ``trainer`` config as Trainer keyword arguments."""
+    """The ``trainer`` config as Trainer keyword arguments; a null one is left out (Lightning's
+    default: ``conf/trainer/default.yaml`` lists every keyword, most of them null)."""
     node = cfg.get("trainer") or {}
-    return dict(OmegaConf.to_container(node, resolve=True) if isinstance(node, DictConfig) else node)
+    params = OmegaConf.to_container(node, resolve=True) if isinstance(node, DictConfig) else node
+    return {k: v for k, v in dict(params).items() if v is not None}
+
+
+class _DropTips(logging.Filter):
+    """Drops Lightning's advertisements (the cloud-logging tip)."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        text = str(record.msg)
+        return not (text.startswith("\N{ELECTRIC LIGHT BULB} Tip:") or "litlogger" in text)
+
+
+def quiet_lightning() -> None:
+    """Lightning's log lines once each, through the app's handlers, without its tips.
+
+    Where the app's logging is set up (the root logger has handlers: Hydra's console and the
+    run's ``revlight.log``), Lightning's own stream handlers are removed and its loggers
+    propagate to the root, so each line is printed once, in the app's format, and lands in
+    the log file too; its cloud-logging tip and a deprecation warning of its own internals
+    (``LeafSpec``, raised by torch >= 2.10) are dropped. Elsewhere its loggers are left alone.
+    """
+    import warnings
+
+    warnings.filterwarnings("ignore", message=r"`isinstance\(treespec, LeafSpec\)` is deprecated")
+    for name in ("lightning.pytorch.utilities.rank_zero", "lightning.fabric.utilities.rank_zero"):
+        source = logging.getLogger(name)
+        if not any(isinstance(f, _DropTips) for f in source.filters):
+            source.addFilter(_DropTips())
+    if not logging.getLogger().handlers:
+        return
+    for name in ("lightning", "lightning.pytorch", "lightning.fabric"):
+        logger = logging.getLogger(name)
+        for handler in [h for h in logger.handlers if type(h) is logging.StreamHandler]:
+            logger.removeHandler(handler)
+        logger.propagate = True
 
 
 def build_trainer(cfg: Any, out: Path, checkpoint_every: int | None = None,
@@ -43,8 +78,9 @@ def build_trainer(cfg: Any, out: Path, checkpoint_every: int | None = None,
     from revlight.callbacks import build_callbacks, callback_from_spec
     from revlight.loggers import build_logger
 
+    quiet_lightning()
     params = trainer_arguments(cfg) | overrides
-    extra = params.pop("callbacks", None) or []  # +trainer.callbacks=[{_target_: ...}]
+    extra = params.pop("callbacks", None) or []  # trainer.callbacks=[{_target_: ...}]
     built = build_logger(cfg.get("logger"), str(out)) if logger else False
     task = cfg.get("task") or {}
     callbacks = build_callbacks(cfg.get("callbacks") if checkpoint_every is not None else None,
@@ -130,7 +166,7 @@ def finish_training(trainer: Any, out: Path, what: str) -> dict[str, Any]:
     last = out / CHECKPOINTS / "last.ckpt"
     # The periodic saves may stop short of the last step (max_steps inside an epoch); every
     # rank calls this, Lightning writes it once.
-    trainer.save_checkpoint(last)
+    trainer.save_checkpoint(last, weights_only=False)  # the whole state: a training resumes from it
     metrics = {k: float(v) for k, v in trainer.callback_metrics.items()}
     if trainer.is_global_zero:  # under DDP every process gets here; one tells
         print(f"{what} for {trainer.global_step} steps ({trainer.world_size} process"
