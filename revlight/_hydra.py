@@ -92,3 +92,49 @@ def composing() -> Iterator[None]:
         GlobalHydra.instance().clear()
         if running is not None:
             GlobalHydra.instance().initialize(running)
+
+
+def _named_choices(overrides: Sequence[str]) -> list[tuple[str, str]]:
+    """The ``group=option`` pairs of a command line (sweeps' comma lists and ``[a,b]`` lists
+    split), leaving out keys with dots, Hydra's own groups and values that are not names."""
+    import re
+
+    pairs = []
+    for item in overrides:
+        if item.startswith("-") or "=" not in item:
+            continue
+        key, value = item.split("=", 1)
+        key = key.lstrip("+~")
+        if not key or "." in key or key.startswith("hydra") or "(" in value or "$" in value:
+            continue
+        for option in value.strip("[]").split(","):
+            option = option.strip().strip("'\"")
+            if option and option != "null" and re.fullmatch(r"[\w/-]+", option):
+                pairs.append((key, option))
+    return pairs
+
+
+def unknown_choice(overrides: Sequence[str]) -> str | None:
+    """One line for the first ``group=option`` of ``overrides`` whose option the group does not
+    have (``+experiment=psmnet_mcn_bmv``): what the group holds, the closest names, and how to
+    list them all; None when every one exists (or names no config group)."""
+    import difflib
+
+    pairs = _named_choices(overrides)
+    if not pairs:
+        return None
+    from hydra.core.global_hydra import GlobalHydra
+
+    with composing():
+        loader = GlobalHydra.instance().config_loader()
+        for group, option in pairs:
+            options = loader.get_group_options(group)
+            if not options or option in options:
+                continue
+            close = difflib.get_close_matches(option, options, n=3, cutoff=0.6)
+            hint = (f"did you mean {' or '.join(close)}?" if close else
+                    f"its options: {', '.join(options[:12])}"
+                    f"{f' ... and {len(options) - 12} more' if len(options) > 12 else ''}")
+            return (f"no {group} option '{option}' (conf/{group}/ and the plugins'): {hint} "
+                    f"(python -m revlight --help lists every group's options)")
+    return None

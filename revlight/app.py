@@ -96,6 +96,12 @@ def main() -> None:
     from revlight._hydra import install_search_path
 
     install_search_path()
+    from revlight._hydra import unknown_choice
+
+    problem = unknown_choice(sys.argv[1:])
+    if problem is not None:
+        print(f"error: {problem}", file=sys.stderr)
+        sys.exit(1)
     hydra.main(
         version_base=VERSION_BASE, config_path=f"pkg://{CONFIG_MODULE}", config_name=CONFIG_NAME
     )(_run_cli)()

@@ -5,3 +5,18 @@ plugin packages a test wrote and loaded, so the next test imports them anew)."""
 from __future__ import annotations
 
 from revlight.testing import isolated_registries  # noqa: F401
+
+import os
+
+import pytest
+
+
+def pytest_collection_modifyitems(config, items):
+    """Tests marked ``slow`` (minutes each: ONNX export at KITTI sizes) run with
+    ``REVLIGHT_SLOW=1`` only."""
+    if os.environ.get("REVLIGHT_SLOW") == "1":
+        return
+    skip = pytest.mark.skip(reason="slow: REVLIGHT_SLOW=1 pytest -m slow runs it")
+    for item in items:
+        if "slow" in item.keywords:
+            item.add_marker(skip)

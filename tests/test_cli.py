@@ -188,3 +188,18 @@ def test_lightning_lines_are_printed_once_without_tips(tmp_path):
     assert not any("LeafSpec" in line or "weights_only" in line for line in lines)
     log = (tmp_path / "run" / "revlight.log").read_text()  # hydra.run.dir, given above
     assert "GPU available" in log  # Lightning's lines reach the run's log file too
+
+
+def test_a_misspelt_option_is_one_line_with_the_closest_names(tmp_path):
+    for args, line in (
+        (["+experiment=psmnet_mcn_bmv"], "error: no experiment option 'psmnet_mcn_bmv' "
+                                         "(conf/experiment/ and the plugins'): did you mean "
+                                         "psmnet_mcn_bmw"),
+        (["-m", "backbone=psmnet,gwcnett"], "error: no backbone option 'gwcnett'"),
+        (["logger=[csv,tensorbord]"], "did you mean tensorboard?"),
+        (["backbone=xyz"], "its options: gwcnet, iresnet, psmnet, stereodepth"),
+    ):
+        result = revlight_cli(*args, tmp_path=tmp_path)
+        assert result.returncode == 1
+        lines = result.stderr.strip().splitlines()
+        assert len(lines) == 1 and line in lines[0], result.stderr

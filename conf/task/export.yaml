@@ -5,4 +5,5 @@ height: 384         # the exported input size (a traced graph is fixed to it), r
 width: 1280         # the network's multiple; KITTI's frames pad to 384 x 1280
 batch: 1            # the exported batch size
 check: true         # compare the exported model with the eager one on a random pair
-dynamic: false      # onnx: one graph for any H and W (the dynamo exporter, needs onnxscript)
+dynamic: false      # onnx: one graph for any H and W
+exporter: dynamo    # onnx: dynamo (PyTorch's dynamo-based exporter, every backbone, needs onnxscript) or torchscript (the older one: Stereodepth and iResNet only)

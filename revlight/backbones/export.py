@@ -81,7 +81,7 @@ def dynamic_sizes(model: nn.Module, max_size: int = 4096) -> dict[str, dict[int,
 
 def export_onnx(
     model: nn.Module, path: str | os.PathLike, example_inputs: Sequence[Tensor],
-    opset_version: int = 17, dynamo: bool = False, dynamic: bool = False,
+    opset_version: int = 18, dynamo: bool = True, dynamic: bool = False,
 ) -> Path:
     """Save ``model`` (in eval mode) as ONNX, inputs ``left``, ``right``, output ``disparity``.
 
@@ -89,9 +89,10 @@ def export_onnx(
         model: a backbone.
         path: the ``.onnx`` file to write.
         example_inputs: ``(left, right)``, each B x 3 x H x W (the exported size).
-        opset_version: the ONNX opset (18 at least with ``dynamic``).
-        dynamo: use PyTorch's dynamo-based exporter (needs ``onnxscript`` too) instead of
-            the TorchScript-based one.
+        opset_version: the ONNX opset (18 at least with ``dynamo``: the exporter writes 18).
+        dynamo: PyTorch's dynamo-based exporter (needs ``onnxscript`` too), which exports
+            every backbone; False: the older TorchScript-based one (Stereodepth and iResNet
+            only, opset 17 where asked).
         dynamic: with the dynamo exporter, a graph for any H and W of :func:`dynamic_sizes`
             instead of the example's alone.
 
@@ -116,9 +117,10 @@ def export_onnx(
         tmp = Path(folder) / "model.onnx"
         with _eval_mode(model):
             kwargs: dict[str, Any] = {"external_data": False} if dynamo else {}
+            if dynamo:
+                opset_version = max(opset_version, 18)
             if dynamic:
                 kwargs["dynamic_shapes"] = dynamic_sizes(model)
-                opset_version = max(opset_version, 18)
             torch.onnx.export(model, tuple(example_inputs), tmp, input_names=["left", "right"],
                               output_names=["disparity"], opset_version=opset_version,
                               dynamo=dynamo, **kwargs)

@@ -8,14 +8,16 @@ padded to that size, as ``task=predict`` pads. With ``task.check`` the exported 
 back and run beside the eager network on a random pair; the largest difference is printed and
 recorded (ONNX is checked with onnxruntime where installed).
 
-TorchScript exports all four backbones. ONNX (PyTorch's TorchScript-based exporter, opset 17)
-exports Stereodepth and iResNet; PSMNet fails in the exporter (its cost volume's ``unfold``) and
-GwcNet's graph loses its right input, and the check shows iResNet's ONNX output off by up to
-0.7 px from the eager one (its warping): for those three use TorchScript. With
-``task.dynamic=true`` the dynamo exporter (needs ``onnxscript``) writes one graph for any
-height and width (multiples of the network's multiple, from its ``export_min_size``), checked at
-the export size and at a second one, for all four backbones (their correlation volumes take a
-blocking-free path while ``torch.export`` traces them, ``revlight.backbones.common``).
+TorchScript exports all four backbones, and so does ONNX, through PyTorch's dynamo-based
+exporter (``task.exporter=dynamo``, the default; opset 18, needs ``onnxscript``): a graph of
+the export size, or with ``task.dynamic=true`` one graph for any height and width (multiples
+of the network's multiple, from its ``export_min_size``), checked at the export size and at a
+second one (their correlation volumes take a blocking-free path while ``torch.export`` traces
+them, ``revlight.backbones.common``). ``task.exporter=torchscript`` takes PyTorch's older
+TorchScript-based ONNX exporter (opset 17), which exports Stereodepth and iResNet only:
+PSMNet fails in it (its cost volume's ``unfold``), GwcNet's graph loses its right input, and
+iResNet's output is off by up to 0.7 px (its warping). An export that fails is one line
+naming the network and the exporter's error.
 """
 
 from __future__ import annotations
@@ -51,9 +53,9 @@ def _run_exported(path: Path, fmt: str, left: torch.Tensor, right: torch.Tensor)
     session = onnxruntime.InferenceSession(str(path), providers=["CPUExecutionProvider"])
     inputs = sorted(i.name for i in session.get_inputs())
     if inputs != ["left", "right"]:
-        raise RuntimeError(f"the exported ONNX graph {path} takes inputs {inputs}, not left and "
-                           f"right: the exporter lost part of the network; use "
-                           f"task.format=torchscript")
+        raise ValueError(f"the exported ONNX graph {path} takes inputs {inputs}, not left and "
+                         f"right: the exporter lost part of the network; use "
+                         f"task.exporter=dynamo or task.format=torchscript")
     (out, *_) = session.run(None, {"left": left.numpy(), "right": right.numpy()})
     return torch.from_numpy(out)
 
@@ -76,11 +78,12 @@ def export(cfg: Any) -> dict[str, Any]:
         export_torchscript(model, path, (left, right), check_trace=False)
     else:
         try:
-            export_onnx(model, path, (left, right), dynamic=bool(cfg.task.dynamic))
+            export_onnx(model, path, (left, right), dynamic=bool(cfg.task.dynamic),
+                        dynamo=str(cfg.task.get("exporter", "dynamo")) == "dynamo")
         except ModuleNotFoundError:
             raise
-        except Exception as exc:  # the exporter's own error, whatever its type
-            raise RuntimeError(
+        except Exception as exc:  # the exporter's own error, whatever its type: one line
+            raise ValueError(
                 f"ONNX export of {type(model).__name__} failed ({type(exc).__name__}: "
                 f"{str(exc).splitlines()[0][:300]}); task.format=torchscript exports every "
                 f"backbone") from exc

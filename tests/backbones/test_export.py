@@ -95,3 +95,57 @@ def test_dynamic_onnx_export_task_records_both_sizes(released, tmp_path):
     record = export(released, tmp_path, "task.format=onnx", "task.dynamic=true")
     assert record["dynamic"] and record["max_abs_diff"] < 1e-3
     assert record["checked_sizes"] == [[64, 128], [96, 192]]
+
+
+def _onnx_matches(session, net, height: int, width: int, seed: int = 1) -> float:
+    """The share of pixels where the ONNX graph gives the eager network's disparity within
+    0.01 px, on a random pair of ``height x width`` (an untrained network's matching costs
+    nearly tie here and there, so a few pixels may pick the other candidate)."""
+    generator = torch.Generator().manual_seed(seed)
+    left, right = (torch.rand(1, 3, height, width, generator=generator) for _ in "lr")
+    assert sorted(i.name for i in session.get_inputs()) == ["left", "right"]
+    (got,) = session.run(None, {"left": left.numpy(), "right": right.numpy()})
+    with torch.no_grad():
+        eager = net(left, right)[-1]
+    assert got.shape == (1, 1, height, width)
+    return float(((torch.from_numpy(got) - eager).abs() < 0.01).float().mean())
+
+
+def test_gwcnet_exports_to_onnx_at_its_default_max_disp(tmp_path):
+    pytest.importorskip("onnxscript")
+    onnxruntime = pytest.importorskip("onnxruntime")
+    torch.manual_seed(0)
+    net = revlight.build("backbone", "gwcnet")  # max_disp 192
+    path = tmp_path / "gwcnet.tar"
+    torch.save({"state_dict": {f"module.{k}": v for k, v in net.state_dict().items()}}, path)
+    record = run(revlight.compose(["task=export", f"ckpt={path}", "backbone=gwcnet",
+                                   "backbone.max_disp=192", "task.format=onnx",
+                                   "task.height=128", "task.width=256",
+                                   f"output_dir={tmp_path / 'out'}"]))
+    assert record["input"] == [1, 3, 128, 256]
+    session = onnxruntime.InferenceSession(str(tmp_path / "out" / "model.onnx"),
+                                           providers=["CPUExecutionProvider"])
+    assert _onnx_matches(session, net.eval(), 128, 256) > 0.999
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["stereodepth", "psmnet", "gwcnet", "iresnet"])
+def test_onnx_export_at_kitti_sizes_static_and_dynamic(name, tmp_path):
+    pytest.importorskip("onnxscript")
+    onnxruntime = pytest.importorskip("onnxruntime")
+    from revlight.backbones.export import export_onnx
+
+    torch.manual_seed(0)
+    net = revlight.build("backbone", name).eval()  # its default max_disp (192)
+    sessions = {}
+    for label, (height, width), dynamic in (("256", (256, 512), False),
+                                            ("384", (384, 1248), False),
+                                            ("any", (256, 512), True)):
+        example = (torch.rand(1, 3, height, width), torch.rand(1, 3, height, width))
+        export_onnx(net, tmp_path / f"{label}.onnx", example, dynamic=dynamic)
+        sessions[label] = onnxruntime.InferenceSession(str(tmp_path / f"{label}.onnx"),
+                                                       providers=["CPUExecutionProvider"])
+    assert _onnx_matches(sessions["256"], net, 256, 512) > 0.999
+    assert _onnx_matches(sessions["384"], net, 384, 1248) > 0.999
+    for height, width in ((256, 512), (384, 1248)):  # one graph, both sizes
+        assert _onnx_matches(sessions["any"], net, height, width) > 0.999
