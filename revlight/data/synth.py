@@ -1155,9 +1155,25 @@ def ensure_synth(root: str | os.PathLike, *, n_train: int = 400, n_test: int = 4
                  height: int = 128, width: int = 384, progress: bool = True,
                  textures: str = "mixed") -> Path:
     """Return ``root``, generating (or finishing) the dataset first unless it is complete
-    with these parameters. Frames of a dataset with other parameters are re-rendered."""
+    with these parameters.
+
+    Raises:
+        DataError: ``root`` holds a finished dataset of this renderer with other parameters
+            (a task does not re-render someone's dataset: ``task=synth`` with the same
+            settings does, or another ``data.root`` keeps both).
+    """
     params = dict(n_train=n_train, n_test=n_test, seed=seed, height=height, width=width,
                   textures=textures)
     if synth_is_complete(root, **params):
         return Path(root)
+    held = _manifest_params(_read_json(Path(root) / MANIFEST))
+    wanted = _params(**params)
+    if held is not None and held.get("version") == wanted.get("version"):
+        differ = [k for k in wanted if k != "version" and held.get(k) != wanted[k]]
+        has = ", ".join(f"{k}={held.get(k)}" for k in differ)
+        asked = " ".join(f"data.{k}={wanted[k]}" for k in differ)
+        raise DataError(root, f"holds the synthetic dataset with {has}, not the asked {asked}: "
+                              "a task does not render it again; set another data.root (or "
+                              "re-render this one: python -m revlight task=synth with the same "
+                              "settings)")
     return write_synth(root, progress=progress, **params)

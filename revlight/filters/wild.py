@@ -206,6 +206,19 @@ class WILD:
                 maps[name] = confidence.dsm(cost, disp, ds_left, ds_right, self.dsm_index)
         return maps
 
+    def check_matcher(self, matcher: Matcher) -> None:
+        """Fail before any work where ``matcher`` lacks what the measures need (the proxy
+        source calls it when it is built).
+
+        Raises:
+            ValueError: ``dsm`` with a matcher without ``self_cost_min`` (``sgm``, OpenCV's).
+        """
+        if "dsm" in self.measures and not callable(getattr(matcher, "self_cost_min", None)):
+            raise ValueError(
+                f"filter=wild's measure 'dsm' needs matcher.self_cost_min(image, radius), which "
+                f"{type(matcher).__name__} lacks: use matcher=bm (BM/W), or filter=lrc for "
+                "SGM/L, or drop 'dsm' from filter.measures")
+
     def _self_matching(
         self, cost: Tensor, left: Tensor, right: Tensor, matcher: Matcher | None, who: str
     ) -> tuple[Tensor, Tensor]:

@@ -35,6 +35,9 @@ class TraditionalProxy:
         self.matcher: Matcher = _component("matcher", matcher)
         self.filter = _component("filter", filter)
         self.holefill = holefill
+        check = getattr(self.filter, "check_matcher", None)
+        if callable(check):  # a filter that needs something of its matcher says so now
+            check(self.matcher)
 
     def __repr__(self) -> str:
         return (f"TraditionalProxy(matcher={self.matcher!r}, filter={self.filter!r}, "

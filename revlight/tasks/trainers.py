@@ -55,6 +55,25 @@ def quiet_lightning() -> None:
         logger.propagate = True
 
 
+def check_accelerator(accelerator: str) -> None:
+    """Fail in one line where ``trainer.accelerator`` names a device this machine lacks.
+
+    Raises:
+        ValueError: ``gpu``/``cuda`` without CUDA, ``mps`` without MPS, saying what to type.
+    """
+    import torch
+
+    name = accelerator.lower()
+    if name in ("gpu", "cuda") and not torch.cuda.is_available():
+        build = (f"torch {torch.__version__} is a CPU-only build" if torch.version.cuda is None
+                 else f"torch {torch.__version__} (CUDA {torch.version.cuda}) finds no device")
+        raise ValueError(f"trainer.accelerator={accelerator} needs a CUDA GPU, and {build}: use "
+                         "trainer=cpu (or trainer.accelerator=auto)")
+    if name == "mps" and not (hasattr(torch.backends, "mps") and torch.backends.mps.is_available()):
+        raise ValueError(f"trainer.accelerator={accelerator} needs Apple's MPS, which this "
+                         "machine lacks: use trainer=cpu (or trainer.accelerator=auto)")
+
+
 def build_trainer(cfg: Any, out: Path, checkpoint_every: int | None = None,
                   logger: bool = True, validates: bool = False, **overrides: Any) -> Any:
     """A Lightning Trainer from ``cfg.trainer``, writing under ``out``.
@@ -80,6 +99,7 @@ def build_trainer(cfg: Any, out: Path, checkpoint_every: int | None = None,
 
     quiet_lightning()
     params = trainer_arguments(cfg) | overrides
+    check_accelerator(str(params.get("accelerator", "auto")))
     extra = params.pop("callbacks", None) or []  # trainer.callbacks=[{_target_: ...}]
     built = build_logger(cfg.get("logger"), str(out)) if logger else False
     task = cfg.get("task") or {}

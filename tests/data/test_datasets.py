@@ -169,6 +169,22 @@ def test_folder_dataset_missing_right_image_named(tmp_path):
         revlight.build("dataset", "folder", root=str(root))
 
 
+def test_a_split_without_frames_names_the_splits_the_layout_and_a_root_too_deep(tmp_path):
+    root = kitti2015(tmp_path / "kitti")
+    with pytest.raises(DataError, match=r"no kitti2015 frames found for split 'train'; data.split "
+                                        r"must be one of training, testing; expected "
+                                        r"<data.root>/<split>/image_2/<id>_10.png"):
+        revlight.build("dataset", "kitti2015", root=str(root), split="train")
+    with pytest.raises(DataError, match=rf"data.root names a split folder: set "
+                                        rf"data.root={root} data.split=training"):
+        revlight.build("dataset", "kitti2015", root=str(root / "training"))
+    (tmp_path / "mid" / "trainingQ").mkdir(parents=True)
+    with pytest.raises(DataError, match=r"split 'training'; data.split must be one of trainingQ, "
+                                        r"trainingH, trainingF, testQ, testH, testF; expected "
+                                        r"<data.root>/<split>/<Scene>/im0.png"):
+        revlight.build("dataset", "middlebury", root=str(tmp_path / "mid"), split="training")
+
+
 def test_clear_errors_name_the_file(tmp_path):
     root = kitti2015(tmp_path / "kitti")
     base = root / "training"

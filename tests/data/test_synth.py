@@ -367,9 +367,15 @@ def test_ensure_synth(tmp_path, monkeypatch):
     assert counter.calls == 5
     ensure_synth(tmp_path, progress=False, **SMALL)
     assert counter.calls == 5
-    # other parameters: everything is rendered again, and frames beyond the counts go
+    # other parameters: refused, naming them; task=synth (write_synth) renders them again,
+    # and frames beyond the counts go
     smaller = {**SMALL, "n_train": 2, "seed": 9}
-    ensure_synth(tmp_path, progress=False, **smaller)
+    with pytest.raises(DataError, match=r"holds the synthetic dataset with n_train=3, seed=7, not "
+                                        r"the asked data.n_train=2 data.seed=9: a task does not "
+                                        r"render it again; set another data.root"):
+        ensure_synth(tmp_path, progress=False, **smaller)
+    assert counter.calls == 5
+    write_synth(tmp_path, progress=False, **smaller)
     assert counter.calls == 9 and synth_is_complete(tmp_path, **smaller)
     for folder, suffix in FRAME_FILES.items():
         assert not (tmp_path / "training" / folder / f"000002_10{suffix}").exists()

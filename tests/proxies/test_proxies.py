@@ -126,3 +126,15 @@ def test_hole_filled_sgm_proxies_are_dense(synth_root, tmp_path):
     s = io.read_disparity(tmp_path / "s" / "proxies" / "000000_10.png")
     d = io.read_disparity(tmp_path / "d" / "proxies" / "000000_10.png")
     np.testing.assert_array_equal(d[s > 0], s[s > 0])
+
+
+def test_a_filter_that_needs_what_the_matcher_lacks_fails_when_built():
+    sgm = revlight.build("matcher", "sgm", max_disp=16)
+    with pytest.raises(ValueError, match=r"filter=wild's measure 'dsm' needs "
+                                         r"matcher.self_cost_min\(image, radius\), which SGM "
+                                         r"lacks: use matcher=bm \(BM/W\), or filter=lrc"):
+        revlight.build("proxy", "traditional", matcher=sgm, filter={"name": "wild"})
+    kept = revlight.build("proxy", "traditional", matcher=sgm,  # without dsm it builds
+                          filter={"name": "wild", "measures": ["da", "ds", "lrc", "apkr", "uc",
+                                                               "med"]})
+    assert kept.filter.measures == ("da", "ds", "lrc", "apkr", "uc", "med")

@@ -75,3 +75,13 @@ def test_trainer_keywords_take_effect_in_a_real_trainer(tmp_path):
     trainer = trainers.build_trainer(cfg, tmp_path, checkpoint_every=10)
     assert trainer.accumulate_grad_batches == 2 and trainer.num_sanity_val_steps == 0
     assert trainer.limit_train_batches == 3
+
+
+def test_a_gpu_trainer_without_cuda_is_one_line_saying_what_to_type(monkeypatch, tmp_path):
+    import torch
+
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
+    cfg = revlight.compose(["trainer=gpu", f"output_dir={tmp_path}", "logger=none"])
+    with pytest.raises(ValueError, match=r"trainer.accelerator=gpu needs a CUDA GPU, and torch .* "
+                                         r"use trainer=cpu \(or trainer.accelerator=auto\)"):
+        trainers.build_trainer(cfg, tmp_path, checkpoint_every=10)

@@ -125,6 +125,10 @@ class StereoDataset(Dataset):
     name = "stereo"
     #: The split read when none is given.
     default_split = "training"
+    #: The layout's splits, named in the error of a split that holds no frame (empty: any).
+    splits: tuple[str, ...] = ()
+    #: Where the layout expects its files, for the same error.
+    layout = ""
 
     def __init__(
         self,
@@ -146,7 +150,7 @@ class StereoDataset(Dataset):
         if limit:
             frames = frames[:limit]
         if not frames:
-            raise DataError(self.root, f"no {self.name} frames found for split '{self.split}'")
+            raise DataError(self.root, self.no_frames())
         self.frames: list[Frame] = frames
         # Every sample of a dataset has the same keys (the collate needs it): a frame that
         # lacks a file some other frame has gets an empty (all-invalid) map for it.
@@ -164,6 +168,19 @@ class StereoDataset(Dataset):
     # -- what a layout provides ------------------------------------------------------------
     def prepare(self) -> None:
         """Called before the frames are listed (the synthetic dataset generates itself here)."""
+
+    def no_frames(self) -> str:
+        """The one line of a split without frames: the valid splits, the expected layout, and
+        a root that names a split folder itself (``data.root=.../kitti2015/training``)."""
+        parts = [f"no {self.name} frames found for split '{self.split}'"]
+        if self.splits and self.split not in self.splits:
+            parts.append(f"data.split must be one of {', '.join(self.splits)}")
+        if self.layout:
+            parts.append(f"expected {self.layout}")
+        if self.root.name in self.splits:
+            parts.append(f"data.root names a split folder: set data.root={self.root.parent} "
+                         f"data.split={self.root.name}")
+        return "; ".join(parts)
 
     def list_frames(self) -> list[Frame]:
         """The frames of ``self.split`` under ``self.root``, in a fixed order."""

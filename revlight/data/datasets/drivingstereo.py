@@ -17,6 +17,8 @@ class DrivingStereo(StereoDataset):
     name = "drivingstereo"
 
     default_split = "test"
+    splits = ("train", "test")
+    layout = "<data.root>/<split>-left-image/<sequence>/<stem>.jpg and <split>-right-image/"
 
     def list_frames(self) -> list[Frame]:
         lefts_root = self.root / f"{self.split}-left-image"

@@ -18,6 +18,8 @@ class ETH3D(Middlebury):
     name = "eth3d"
 
     default_split = "two_view_training"
+    splits = ("two_view_training", "two_view_test")
+    layout = "<data.root>/<split>/<scene>/im0.png and im1.png"
 
     def weight(self, scene: str) -> float:
         return 1.0  # every scene alike (the authors' test/eth.py)

@@ -17,6 +17,8 @@ class KITTI2015(StereoDataset):
     """
 
     name = "kitti2015"
+    splits = ("training", "testing")
+    layout = "<data.root>/<split>/image_2/<id>_10.png and image_3/ (data.root holds training/ and testing/)"
     left_dir, right_dir = "image_2", "image_3"
     gt_dir, noc_dir, obj_dir = "disp_occ_0", "disp_noc_0", "obj_map"
 
@@ -48,6 +50,7 @@ class KITTI2012(KITTI2015):
     ``disp_occ``, ``disp_noc`` and ``calib/000000.txt`` (P2, P3)."""
 
     name = "kitti2012"
+    layout = "<data.root>/<split>/colored_0/<id>_10.png and colored_1/ (data.root holds training/ and testing/)"
     left_dir, right_dir = "colored_0", "colored_1"
     gt_dir, noc_dir, obj_dir = "disp_occ", "disp_noc", None
 

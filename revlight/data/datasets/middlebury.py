@@ -17,6 +17,8 @@ class Middlebury(StereoDataset):
     name = "middlebury"
 
     default_split = "trainingQ"
+    splits = ("trainingQ", "trainingH", "trainingF", "testQ", "testH", "testF")
+    layout = "<data.root>/<split>/<Scene>/im0.png and im1.png (data.root is the MiddEval3 folder)"
 
     #: Scenes that count half in the per-image means (Middlebury v3's official weights of
     #: its training set, which the authors' test/middlebury.py applies).
