@@ -34,6 +34,8 @@ ckpt_path: null  # checkpoint a training resumes from when its own last.ckpt doe
 left: null  # left image file (task=predict on one pair)
 right: null  # right image file (task=predict on one pair)
 sweep_dir: null  # a multirun's sweep folder (task=report)
+viz:
+  max_disp: null  # top of the pictures' disparity scale, px (null: the network's max_disp, else the dataset's)
 
 hydra:
   run:

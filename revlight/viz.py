@@ -25,6 +25,14 @@ _ERROR_MAP = [
 ]
 
 
+#: The colour of pixels without a value: a dark grey that no disparity takes (the KITTI map
+#: runs along the RGB cube's edges and its black-to-white diagonal plane through the colours
+#: of (0, 0, 0), (0, 0, 1), ..., (1, 1, 1); a grey of 0.25 lies on none of its segments).
+INVALID = (64, 64, 64)
+#: What the pictures' labels say of it.
+INVALID_NOTE = "grey: none"
+
+
 def colorize_disparity(disparity: np.ndarray, max_disp: float | None = None) -> np.ndarray:
     """The KITTI colour map of a disparity map.
 
@@ -33,7 +41,7 @@ def colorize_disparity(disparity: np.ndarray, max_disp: float | None = None) -> 
         max_disp: the value mapped to the top of the scale (default: the map's maximum).
 
     Returns:
-        H x W x 3 uint8 RGB; invalid pixels black.
+        H x W x 3 uint8 RGB; invalid pixels :data:`INVALID` grey (the map's 0 is black).
     """
     disparity = np.asarray(disparity, dtype=np.float64)
     valid = np.isfinite(disparity) & (disparity > 0)
@@ -46,8 +54,9 @@ def colorize_disparity(disparity: np.ndarray, max_disp: float | None = None) -> 
     t = (value - bounds[segment]) / (bounds[segment + 1] - bounds[segment])
     colours = _KITTI_MAP[:, :3]
     rgb = colours[segment] * (1 - t[..., None]) + colours[segment + 1] * t[..., None]
-    rgb[~valid] = 0
-    return (rgb * 255 + 0.5).astype(np.uint8)
+    out = (rgb * 255 + 0.5).astype(np.uint8)
+    out[~valid] = INVALID
+    return out
 
 
 def error_image(
@@ -86,6 +95,14 @@ def stack_rows(*images: np.ndarray) -> np.ndarray:
     return np.concatenate(rows, axis=0)
 
 
+def map_label(name: str, disparity: np.ndarray, dense: str = " dense") -> str:
+    """A map panel's label: its name, its density, and what grey means where it has holes."""
+    density = 100.0 * float((np.asarray(disparity) > 0).mean())
+    if density >= 99.95:
+        return f"{name} (100%{dense})"
+    return f"{name} ({density:.0f}%{dense}; {INVALID_NOTE})"
+
+
 def _label(panel: np.ndarray, text: str) -> np.ndarray:
     """``text`` in white on a dark box at the panel's top-left corner (a copy)."""
     import cv2
@@ -122,11 +139,11 @@ def comparison_sheet(image: np.ndarray, gt: np.ndarray, gt_noc: np.ndarray | Non
         valid = np.isfinite(gt) & (gt > 0)
         max_disp = float(gt[valid].max()) if valid.any() else None
     top = stack_rows(np.asarray(image))
-    rows = [np.concatenate([_label(top, "image"), _label(colorize_disparity(gt, max_disp), "ground truth")], 1)]
+    rows = [np.concatenate([_label(top, "image"),
+                            _label(colorize_disparity(gt, max_disp), map_label("ground truth", gt, ""))], 1)]
     for name, disparity in maps.items():
-        density = 100.0 * float((np.asarray(disparity) > 0).mean())
         rows.append(np.concatenate([
-            _label(colorize_disparity(disparity, max_disp), f"{name} ({density:.0f}%)"),
+            _label(colorize_disparity(disparity, max_disp), map_label(name, disparity, "")),
             _label(error_image(disparity, gt, gt_noc), f"{name} error"),
         ], 1))
     return stack_rows(*rows)
@@ -149,9 +166,8 @@ def training_sheet(image: np.ndarray, proxy: np.ndarray, prediction: np.ndarray,
     if max_disp is None:
         finite = [m[np.isfinite(m) & (m > 0)] for m in (proxy, prediction)]
         max_disp = max([float(v.max()) for v in finite if v.size] or [1.0])
-    density = 100.0 * float((proxy > 0).mean())
     top = np.concatenate([_label(stack_rows(np.asarray(image)), "image"),
-                          _label(colorize_disparity(proxy, max_disp), f"proxy ({density:.0f}%)")], 1)
+                          _label(colorize_disparity(proxy, max_disp), map_label("proxy", proxy, ""))], 1)
     bottom = np.concatenate([_label(colorize_disparity(prediction, max_disp), "prediction"),
                              _label(error_image(prediction, proxy), "error vs proxy")], 1)
     return stack_rows(top, bottom)
@@ -206,15 +222,25 @@ def error_legend(width: int) -> np.ndarray:
     units of the D1 threshold (3 px and 5% of the ground truth: 1 is the threshold).
 
     Returns:
-        30 x width x 3 uint8 RGB on white.
+        42 x width x 3 uint8 RGB on white: the colours, their lower bounds, and the unit.
     """
-    legend = np.full((30, width, 3), 255, np.uint8)
+    import cv2
+
+    legend = np.full((42, width, 3), 255, np.uint8)
     box = width / len(_ERROR_MAP)
+    texts = [f"{low:.2g}+" if not np.isfinite(high) else f"{low:.2g}" for low, high, _ in _ERROR_MAP]
+    widest = max(cv2.getTextSize(t, cv2.FONT_HERSHEY_SIMPLEX, 0.3, 1)[0][0] for t in texts)
+    step = 1 if widest + 3 <= box else 2 if widest + 3 <= 2 * box else 3  # labels apart
     for i, (low, high, colour) in enumerate(_ERROR_MAP):
         x0, x1 = int(round(i * box)), int(round((i + 1) * box))
         legend[:12, x0:x1] = colour
-        text = f"{low:.2g}+" if not np.isfinite(high) else f"{low:.2g}"
-        _text(legend, text, x0 + 2, 24, 0.3)
+        if i % step == 0 or i == len(_ERROR_MAP) - 1 and (i % step) * box > widest + 3:
+            _text(legend, texts[i], x0 + 2, 24, 0.3)
+    for caption in ("error / max(3 px, 5% of the truth): from 1 up, a D1 error",
+                    "error / max(3 px, 5%): 1+ is a D1 error", "err / max(3px, 5%)"):
+        if cv2.getTextSize(caption, cv2.FONT_HERSHEY_SIMPLEX, 0.3, 1)[0][0] + 4 <= width:
+            break
+    _text(legend, caption, 2, 38, 0.3)
     return legend
 
 
@@ -240,11 +266,10 @@ def frame_sheet(image: np.ndarray, prediction: np.ndarray, max_disp: float,
     """
     prediction = np.asarray(prediction, np.float64)
     width = prediction.shape[1]
-    density = 100.0 * float((prediction > 0).mean())
     rows = [_label(stack_rows(np.asarray(image)), "left image")]
     if gt is not None:
-        rows.append(_label(colorize_disparity(gt, max_disp), "ground truth"))
-    rows.append(_label(colorize_disparity(prediction, max_disp), f"{name} ({density:.0f}% dense)"))
+        rows.append(_label(colorize_disparity(gt, max_disp), map_label("ground truth", gt)))
+    rows.append(_label(colorize_disparity(prediction, max_disp), map_label(name, prediction)))
     if gt is not None:
         gt = np.asarray(gt, np.float64)
         valid = (gt > 0) & (prediction > 0)
@@ -297,10 +322,9 @@ def variance_sheet(image: np.ndarray, consensus: np.ndarray, variance: np.ndarra
     variance = np.asarray(variance, np.float64)
     width = variance.shape[1]
     top = 4.0 * gamma if gamma and np.isfinite(gamma) else max(float(variance.max()), 1e-3)
-    density = 100.0 * float((np.asarray(consensus) > 0).mean())
     return stack_rows(
         _label(stack_rows(np.asarray(image)), "image"),
-        _label(colorize_disparity(consensus, max_disp), f"consensus ({density:.0f}% dense)"),
+        _label(colorize_disparity(consensus, max_disp), map_label("consensus", consensus)),
         colour_bar(width, max_disp, "px"),
         _label(colorize_disparity(np.clip(variance, 1e-6, None), top), "variance"),
         colour_bar(width, top, "px^2", mark=gamma if gamma and np.isfinite(gamma) else None),

@@ -7,7 +7,8 @@ running the source on the mirrored and swapped pair. Where the dataset has groun
 the statistics of the paper's Table 1 (density, overlap, D1 and EPE on All and Noc) go to
 ``metrics.json`` / ``metrics.md`` and are printed. It runs in Lightning's predict loop
 (``revlight.tasks.frames``): ``trainer=ddp trainer.devices=N`` split the frames between
-processes; ``task.device`` picks the accelerator (``auto``: the ``trainer`` config's).
+processes; ``task.device`` picks the accelerator (``auto``: the ``trainer`` config's). With
+``task.save_viz=true`` each frame's sheet goes to ``output_dir/viz/<id>.png``.
 """
 
 from __future__ import annotations
@@ -43,14 +44,19 @@ class ProxiesModule(FrameModule):
         source: the proxy source (``source(batch) -> B x 1 x H x W``).
         out: the task's output folder.
         overwrite, right: see the module docstring.
+        save_viz: also write the frame's sheet, ``viz/<id>.png`` (image, ground truth and the
+            proxies' error where the frame has them, proxies, colour bar to ``viz_max_disp``).
     """
 
     def __init__(self, source: Any, out: Path, overwrite: bool = False, right: bool = False,
-                 protocol: str = "proxy") -> None:
+                 protocol: str = "proxy", save_viz: bool = False,
+                 viz_max_disp: float = 192.0) -> None:
         super().__init__()
         from revlight.metrics import RegionMetrics
 
         self.source, self.overwrite, self.right = source, overwrite, right
+        self.viz = out / "viz" if save_viz else None
+        self.viz_max_disp = float(viz_max_disp)
         self.folders = {"proxy": out / "proxies"} | (
             {"proxy_right": out / "proxies_right"} if right else {})
         self.metrics = RegionMetrics(protocol=protocol)
@@ -73,6 +79,11 @@ class ProxiesModule(FrameModule):
         if "gt" in batch:
             self.metrics.update(proxy.to(batch["gt"].device), batch["gt"],
                                 gt_noc=batch.get("gt_noc"))
+        if self.viz is not None and (done or not (self.viz / f"{sample_id}.png").is_file()):
+            from revlight.tasks.scoring import save_frame_viz
+
+            save_frame_viz(self.viz / f"{sample_id}.png", batch, proxy, self.viz_max_disp,
+                           name="proxies")
         return {"id": sample_id, "done": done, "empty": not bool((proxy > 0).any())}
 
 
@@ -83,8 +94,11 @@ def proxies(cfg: Any) -> dict[str, dict[str, float]] | None:
     out = output_dir(cfg)
     source = build_from_config("proxy", cfg.proxy)
     dataset = dataset_from_config(cfg.data)
+    from revlight.tasks.scoring import viz_scale
+
     module = ProxiesModule(source, out, bool(cfg.task.overwrite), bool(cfg.task.right),
-                           str(cfg.task.get("protocol") or "proxy"))
+                           str(cfg.task.get("protocol") or "proxy"),
+                           bool(cfg.task.get("save_viz")), viz_scale(cfg))
     trainer, results, (done, kept) = predict_frames(cfg, module, dataset, out, "proxies",
                                                     int(cfg.task.num_workers))
     empty = [r["id"] for r in results if r["empty"]]

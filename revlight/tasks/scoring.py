@@ -184,7 +184,12 @@ def save_frame_viz(path: Path, batch: dict[str, Any], pred: torch.Tensor, max_di
 
 
 def viz_scale(cfg: Any, model: Any = None) -> float:
-    """The fixed top of the pictures' disparity scale: the network's ``max_disp``, else the
-    dataset's, else KITTI's 192 px."""
+    """The fixed top of the pictures' disparity scale: ``viz.max_disp`` where set, else the
+    network's ``max_disp``, else the dataset's, else KITTI's 192 px."""
+    chosen = (cfg.get("viz") or {}).get("max_disp")
+    if chosen is not None:
+        if isinstance(chosen, bool) or not isinstance(chosen, (int, float)) or chosen <= 0:
+            raise ValueError(f"viz.max_disp must be a number of pixels > 0, got {chosen!r}")
+        return float(chosen)
     value = getattr(model, "max_disp", None) or (cfg.get("data") or {}).get("max_disp")
     return float(value or 192)

@@ -138,3 +138,22 @@ def test_a_filter_that_needs_what_the_matcher_lacks_fails_when_built():
                           filter={"name": "wild", "measures": ["da", "ds", "lrc", "apkr", "uc",
                                                                "med"]})
     assert kept.filter.measures == ("da", "ds", "lrc", "apkr", "uc", "med")
+
+
+def test_proxy_sheets_show_the_proxies_their_error_and_the_holes_in_grey(synth_root, tmp_path):
+    from revlight.viz import INVALID, colorize_disparity
+
+    run(proxies_cfg(synth_root, tmp_path, "task.save_viz=true", "viz.max_disp=40"))
+    proxy = io.read_disparity(tmp_path / "proxies" / "000000_10.png")
+    sheet = io.read_raw_image(tmp_path / "viz" / "000000_10.png", "a sheet")[:, :, ::-1]
+    h, w = proxy.shape
+    # image, ground truth, proxies, error, legend, colour bar: all 192 px wide
+    assert sheet.shape[1] == w and sheet.shape[0] == 4 * h + 42 + 28
+    panel = sheet[2 * h:3 * h]
+    below = slice(20, h)  # clear of the label
+    np.testing.assert_array_equal(panel[below], colorize_disparity(proxy, 40.0)[below])
+    holes = proxy[below] == 0
+    assert holes.any() and (panel[below][holes] == INVALID).all()
+    assert len(sorted((tmp_path / "viz").glob("*.png"))) == 3
+    with pytest.raises(ValueError, match="viz.max_disp must be a number of pixels > 0"):
+        run(proxies_cfg(synth_root, tmp_path / "b", "task.save_viz=true", "viz.max_disp=-1"))

@@ -11,7 +11,7 @@ import revlight
 from revlight.app import run
 from revlight.data import io
 from revlight.data.io import DataError
-from revlight.viz import colorize_disparity, error_image
+from revlight.viz import INVALID, colorize_disparity, error_image
 
 H, W = 10, 16
 
@@ -104,10 +104,10 @@ def test_pooled_metrics_and_viz(tmp_path):
     dataset_with_predictions(tmp_path, lambda i, p: p + 4.0 * (i == 0))
     results = run_evaluate(tmp_path, ["task.per_image=false", "task.save_viz=true"])
     assert results["all"]["d1"] == pytest.approx(50.0)
-    # one sheet per frame: image, ground truth, prediction, error, legend (30), bar (28)
+    # one sheet per frame: image, ground truth, prediction, error, legend (42), bar (28)
     for name in ("f0.png", "f1.png"):
         picture = io.read_image(tmp_path / "out" / "viz" / name)
-        assert picture.shape == (4 * H + 30 + 28, W, 3)
+        assert picture.shape == (4 * H + 42 + 28, W, 3)
 
 
 def test_pfm_predictions_are_read_where_there_is_no_png(tmp_path):
@@ -132,7 +132,9 @@ def test_missing_or_misshapen_prediction_is_named(tmp_path):
 def test_kitti_colour_map_and_error_image():
     d = np.array([[0.0, 1.0, 50.0, 100.0]])
     rgb = colorize_disparity(d, max_disp=100.0)
-    assert rgb[0, 0].tolist() == [0, 0, 0]  # invalid: black
+    assert rgb[0, 0].tolist() == list(INVALID)  # invalid: a grey no disparity takes
+    scale = colorize_disparity(np.linspace(1e-3, 1.0, 20000)[None], 1.0)[0].astype(int)
+    assert np.abs(scale - np.array(INVALID)).sum(1).min() > 30  # far from every colour of it
     assert rgb[0, 3].tolist() == [255, 255, 255]  # top of the scale: white
     assert rgb[0, 1, 2] > rgb[0, 1, 0]  # near zero: dark blue
     gt = np.array([[10.0, 10.0, 10.0, 0.0, 10.0]])
@@ -159,7 +161,7 @@ def test_comparison_sheet_lays_out_maps_and_errors():
     exact_err = sheet[h:2 * h, w:][corner]
     assert (exact_err == (49, 54, 149)).all()  # the devkit's smallest error colour
     holes_map = sheet[2 * h:3 * h, :w][corner]
-    assert (holes_map == 0).all()  # no value: black
+    assert (holes_map == INVALID).all()  # no value: grey
     wrong_err = sheet[3 * h:, w:][corner]
     assert (wrong_err[..., 0] > wrong_err[..., 2]).all()  # red: above the D1 threshold
     np.testing.assert_array_equal(sheet[h:2 * h, :w][corner], colorize_disparity(gt, 40.0)[corner])
@@ -176,14 +178,14 @@ def test_frame_sheet_panels_on_a_fixed_scale():
     pred[:, w // 2:] += 10.0  # the right half wrong
     image = np.full((h, w, 3), 0.5, np.float32)
     sheet = frame_sheet(image, pred, 64.0, gt, gt)
-    assert sheet.shape == (4 * h + 30 + 28, w, 3) and sheet.dtype == np.uint8
+    assert sheet.shape == (4 * h + 42 + 28, w, 3) and sheet.dtype == np.uint8
     below = slice(h - 12, h)  # rows clear of the labels
     panel = lambda i: sheet[i * h:(i + 1) * h][below]  # noqa: E731
     np.testing.assert_array_equal(panel(1), colorize_disparity(gt, 64.0)[below])  # ground truth
     np.testing.assert_array_equal(panel(2), colorize_disparity(pred, 64.0)[below])  # prediction
     np.testing.assert_array_equal(panel(3), error_image(pred, gt, gt)[below])  # error
     assert (panel(3)[:, : w // 2] == (49, 54, 149)).all()  # the exact half: the smallest error
-    np.testing.assert_array_equal(sheet[4 * h:4 * h + 30], error_legend(w))
+    np.testing.assert_array_equal(sheet[4 * h:4 * h + 42], error_legend(w))
     np.testing.assert_array_equal(sheet[-28:], colour_bar(w, 64.0, "px"))
     # the scale is fixed: a frame with other values colours 20 px as this one does
     other = frame_sheet(image, np.full((h, w), 20.0), 64.0)
