@@ -331,11 +331,6 @@ def variance_sheet(image: np.ndarray, consensus: np.ndarray, variance: np.ndarra
     )
 
 
-# Distinct line colours (RGB) of line_plot's series.
-_SERIES_COLOURS = [(31, 119, 180), (214, 39, 40), (44, 160, 44), (255, 127, 14),
-                   (148, 103, 189), (140, 86, 75), (227, 119, 194), (127, 127, 127)]
-
-
 def _ticks(low: float, high: float, count: int = 5) -> np.ndarray:
     """About ``count`` round tick values covering [low, high]."""
     span = max(high - low, 1e-9)
@@ -343,77 +338,3 @@ def _ticks(low: float, high: float, count: int = 5) -> np.ndarray:
     step = 10 ** np.floor(np.log10(raw))
     step *= min((m for m in (1, 2, 2.5, 5, 10) if m * step >= raw), default=10)
     return np.arange(np.floor(low / step) * step, high + step * 0.5, step)
-
-
-def line_plot(series: dict[str, list[tuple[float, float]]], xlabel: str, ylabel: str,
-              title: str = "", xticklabels: dict[float, str] | None = None,
-              size: tuple[int, int] = (480, 720)) -> np.ndarray:
-    """A line chart (one line with markers per series), drawn with OpenCV.
-
-    Args:
-        series: name -> [(x, y), ...]; points are joined in x order.
-        xlabel, ylabel, title: the texts.
-        xticklabels: text of x positions (a categorical axis), instead of numeric ticks.
-        size: (height, width) of the picture.
-
-    Returns:
-        H x W x 3 uint8 RGB, white background, a legend where there are several series.
-    """
-    import cv2
-
-    height, width = size
-    image = np.full((height, width, 3), 255, np.uint8)
-    left, right, top, bottom = 80, 20, 40, 60
-    points = [p for pts in series.values() for p in pts]
-    if not points:
-        raise ValueError("line_plot: no points to draw")
-    xs, ys = np.array([p[0] for p in points], float), np.array([p[1] for p in points], float)
-    x_lo, x_hi = (xs.min(), xs.max()) if xs.max() > xs.min() else (xs.min() - 1, xs.max() + 1)
-    y_pad = 0.05 * (ys.max() - ys.min()) if ys.max() > ys.min() else 0.5
-    y_ticks = _ticks(ys.min() - y_pad, ys.max() + y_pad)
-    y_lo, y_hi = float(y_ticks[0]), float(y_ticks[-1])
-    pad = 0.05 * (x_hi - x_lo)
-    x_lo, x_hi = x_lo - pad, x_hi + pad
-
-    def px(x: float, y: float) -> tuple[int, int]:
-        u = left + (x - x_lo) / (x_hi - x_lo) * (width - left - right)
-        v = height - bottom - (y - y_lo) / max(y_hi - y_lo, 1e-9) * (height - top - bottom)
-        return int(round(u)), int(round(v))
-
-    font, grey, black = cv2.FONT_HERSHEY_SIMPLEX, (200, 200, 200), (0, 0, 0)
-    for y in y_ticks:
-        _, v = px(x_lo, y)
-        cv2.line(image, (left, v), (width - right, v), grey, 1)
-        cv2.putText(image, f"{y:g}", (8, v + 5), font, 0.45, black, 1, cv2.LINE_AA)
-    x_ticks = sorted(xticklabels) if xticklabels else _ticks(xs.min(), xs.max())
-    for x in x_ticks:
-        if not x_lo <= x <= x_hi:
-            continue
-        u, _ = px(x, y_lo)
-        cv2.line(image, (u, height - bottom), (u, height - bottom + 5), black, 1)
-        text = xticklabels[x] if xticklabels else f"{x:g}"
-        (tw, _), _ = cv2.getTextSize(text, font, 0.45, 1)
-        x_text = min(max(u - tw // 2, 0), width - tw)  # whole labels at the edges
-        cv2.putText(image, text, (x_text, height - bottom + 22), font, 0.45, black, 1,
-                    cv2.LINE_AA)
-    cv2.rectangle(image, (left, top), (width - right, height - bottom), black, 1)
-    (tw, _), _ = cv2.getTextSize(xlabel, font, 0.5, 1)
-    cv2.putText(image, xlabel, ((left + width - right - tw) // 2, height - 12), font, 0.5, black,
-                1, cv2.LINE_AA)
-    cv2.putText(image, ylabel, (8, top - 12), font, 0.5, black, 1, cv2.LINE_AA)
-    if title:
-        (tw, _), _ = cv2.getTextSize(title, font, 0.55, 1)
-        cv2.putText(image, title, (width - right - tw, top - 12), font, 0.55, black, 1,
-                    cv2.LINE_AA)
-    for i, (name, pts) in enumerate(series.items()):
-        colour = _SERIES_COLOURS[i % len(_SERIES_COLOURS)]
-        corners = [px(x, y) for x, y in sorted(pts)]
-        if len(corners) > 1:
-            cv2.polylines(image, [np.array(corners, np.int32)], False, colour, 2, cv2.LINE_AA)
-        for corner in corners:
-            cv2.circle(image, corner, 4, colour, -1, cv2.LINE_AA)
-        if len(series) > 1:
-            y0 = top + 18 + 18 * i
-            cv2.line(image, (left + 10, y0 - 4), (left + 30, y0 - 4), colour, 2)
-            cv2.putText(image, name, (left + 36, y0), font, 0.45, black, 1, cv2.LINE_AA)
-    return image

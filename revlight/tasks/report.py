@@ -7,15 +7,16 @@ keys), and writes into ``DIR``:
 
 - ``report.md`` (also printed): one row per job, its swept values and the Noc / All metrics;
 - ``report.json``: the same rows, every metric;
-- ``report.png`` and ``report.svg`` (with matplotlib, ``pip install 'revlight[plot]'``): one
-  panel per metric of ``task.metric`` (``noc.d1`` or a list, ``[noc.d1,noc.epe,noc.density]``)
-  against the swept key ``task.x`` (default: the first one), one series per combination of the
-  other swept keys: lines over a numeric key, grouped bars over a categorical one
-  (``matcher=bm,sgm``, in sweep order). Without matplotlib: ``report.png`` only, the first
-  metric drawn as lines with OpenCV, and a note saying how to get the full plot.
+- ``report.png`` and ``report.svg`` (matplotlib, ``pip install 'revlight[plot]'``; without
+  it the report says so and writes the table alone): one panel per metric of ``task.metric``
+  (``noc.d1`` or a list, ``[noc.d1,noc.epe,noc.density]``) against the swept key ``task.x``
+  (default: the first one), each axis with its unit, one series per combination of the other
+  swept keys: lines over a numeric key, grouped bars over a categorical one (``matcher=bm,sgm``,
+  in sweep order); for a sweep of sparse labels (proxies, consensus), a last panel of D1
+  against density, Table 1's trade-off.
 
 Jobs with no ``metrics.json`` (failed, still running, or a task that measures nothing) are
-listed as such and left out of the plot.
+listed as such in the table and marked on the plot where they would be.
 """
 
 from __future__ import annotations
@@ -26,7 +27,6 @@ from typing import Any
 
 from omegaconf import OmegaConf
 
-from revlight.data import io
 from revlight.data.io import DataError, atomic_write_text
 from revlight.tables import markdown_table
 
@@ -127,21 +127,39 @@ def sweep_series(jobs: list[dict[str, Any]], keys: list[str], x: str, metric: st
     return series, None if numeric else categories
 
 
-def plot_sweep(jobs: list[dict[str, Any]], keys: list[str], x: str, metric: str) -> Any:
-    """The OpenCV plot of one ``metric`` against ``x`` (without matplotlib)."""
-    from revlight.viz import line_plot
+#: The unit of each metric on the plots' axes (a metric not listed has none).
+UNITS = {"d1": "%", "epe": "px", "density": "%", "overlap": "%", "bad1": "%", "bad2": "%",
+         "bad3": "%", "accuracy": "%", "rmse": "m", "rmse_log": "", "abs_rel": "", "sq_rel": "m"}
 
-    series, categories = sweep_series(jobs, keys, x, metric)
-    labels = None if categories is None else {float(i): c for i, c in enumerate(categories)}
-    return line_plot(series, xlabel=x, ylabel=metric, title=f"{metric} against {x}",
-                     xticklabels=labels)
+
+def axis_label(metric: str) -> str:
+    """``noc.d1`` -> ``noc d1 (%)``: a metric's name on an axis, with its unit."""
+    unit = UNITS.get(metric.rsplit(".", 1)[-1], "")
+    return f"{metric.replace('.', ' ')}" + (f" ({unit})" if unit else "")
+
+
+def failed_positions(jobs: list[dict[str, Any]], x: str, categories: list[str] | None
+                     ) -> list[tuple[float, str]]:
+    """Where along ``x`` the jobs without metrics sit, with their job numbers."""
+    spots = []
+    for job in jobs:
+        if job["metrics"] is not None:
+            continue
+        value = job["overrides"].get(x, "")
+        pos = _number(value) if categories is None else (
+            float(categories.index(value)) if value in categories else None)
+        if pos is not None:
+            spots.append((pos, str(job["job"])))
+    return spots
 
 
 def plot_sweep_matplotlib(jobs: list[dict[str, Any]], keys: list[str], x: str,
                           metrics: list[str], stem: Path) -> list[Path]:
     """One panel per metric against ``x`` (lines, or grouped bars for a categorical ``x``),
-    written as ``stem.png`` and ``stem.svg``; returns the two paths. Metrics no job has are
-    left out (said on stdout).
+    each axis with its unit, the jobs without metrics marked where they would be, and, for a
+    sweep of proxies (densities under 100%), a panel of D1 against density (Table 1's
+    trade-off); written as ``stem.png`` and ``stem.svg``; returns the two paths. Metrics no
+    job has are left out (said on stdout).
 
     Raises:
         DataError: no job has any of the metrics.
@@ -161,7 +179,9 @@ def plot_sweep_matplotlib(jobs: list[dict[str, Any]], keys: list[str], x: str,
             print(f"no job has {metric}: left out of the plot")
     if not panels:
         raise missing or DataError(Path(x), "task.metric names no metric (e.g. noc.d1)")
-    fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 3.4), squeeze=False)
+    trade = trade_off(jobs, keys)
+    count = len(panels) + (trade is not None)
+    fig, axes = plt.subplots(1, count, figsize=(4.4 * count, 3.6), squeeze=False)
     for ax, (metric, (series, categories)) in zip(axes[0], panels.items()):
         if categories is None:
             for name, points in series.items():
@@ -174,12 +194,26 @@ def plot_sweep_matplotlib(jobs: list[dict[str, Any]], keys: list[str], x: str,
                 ax.bar(np.asarray(xs) + (i - (len(series) - 1) / 2) * width, ys, width,
                        label=name)
             ax.set_xticks(range(len(categories)), categories, rotation=20, ha="right")
+        for pos, job in failed_positions(jobs, x, categories):
+            ax.axvline(pos, color="tab:red", linestyle=":", linewidth=1.2)
+            ax.annotate(f"job {job}: no metrics", (pos, 0.97), xycoords=("data", "axes fraction"),
+                        rotation=90, va="top", ha="right", fontsize="x-small", color="tab:red")
         ax.set_xlabel(x)
-        ax.set_ylabel(metric)
+        ax.set_ylabel(axis_label(metric))
         ax.set_title(f"{metric} against {x}")
         ax.grid(alpha=0.3)
         if len(series) > 1:
             ax.legend(fontsize="small")
+    if trade is not None:
+        ax = axes[0][-1]
+        for name, (density, d1) in trade.items():
+            ax.scatter([density], [d1], label=name)
+            ax.annotate(name, (density, d1), textcoords="offset points", xytext=(4, 4),
+                        fontsize="x-small")
+        ax.set_xlabel(axis_label("noc.density"))
+        ax.set_ylabel(axis_label("noc.d1"))
+        ax.set_title("D1 against density (noc)")
+        ax.grid(alpha=0.3)
     fig.tight_layout()
     paths = [stem.with_suffix(".png"), stem.with_suffix(".svg")]
     for path in paths:
@@ -188,6 +222,20 @@ def plot_sweep_matplotlib(jobs: list[dict[str, Any]], keys: list[str], x: str,
         tmp.replace(path)  # atomic, as every file revlight writes
     plt.close(fig)
     return paths
+
+
+def trade_off(jobs: list[dict[str, Any]], keys: list[str]) -> dict[str, tuple[float, float]] | None:
+    """Job label -> (noc density, noc D1) for a sweep of sparse labels (some density under
+    100%: proxies, consensus), or None for a sweep of dense maps or without both metrics."""
+    points = {}
+    for job in jobs:
+        density, d1 = _lookup(job["metrics"], "noc.density"), _lookup(job["metrics"], "noc.d1")
+        if density is not None and d1 is not None:
+            name = ", ".join(f"{k}={job['overrides'].get(k, '')}" for k in keys) or str(job["job"])
+            points[name] = (density, d1)
+    if len(points) < 2 or all(density >= 99.95 for density, _ in points.values()):
+        return None
+    return points
 
 
 def _metrics(value: Any) -> list[str]:
@@ -221,13 +269,11 @@ def report(cfg: Any) -> dict[str, Any]:
         import importlib.util
 
         metrics = _metrics(cfg.task.metric)
-        if importlib.util.find_spec("matplotlib") is not None:
+        if importlib.util.find_spec("matplotlib") is None:
+            print("no plot: matplotlib is not installed (pip install 'revlight[plot]'); the "
+                  "table is complete")
+        else:
             png, svg = plot_sweep_matplotlib(jobs, keys, x, metrics, sweep_dir / "report")
             files["plot"], files["svg"] = str(png), str(svg)
-        else:
-            io.write_image(sweep_dir / "report.png", plot_sweep(jobs, keys, x, metrics[0]))
-            files["plot"] = str(sweep_dir / "report.png")
-            print("(matplotlib is not installed: the first metric only, as lines; pip install "
-                  "'revlight[plot]' for every metric, bars and SVG)")
-        print(f"plot of {', '.join(metrics)} against {x}: {files['plot']}")
+            print(f"plot of {', '.join(metrics)} against {x}: {files['plot']}")
     return {"swept": keys, "jobs": jobs, **files}

@@ -112,7 +112,8 @@ def test_report_shows_the_columns_asked_for(tmp_path):
     assert table[2:] == ["| 0 | e0 | 1000 | 980 | 98.00 |", "| 1 | e1 | 4000 | 3600 | 90.00 |"]
 
 
-def test_report_without_matplotlib_draws_one_metric_with_opencv(tmp_path, monkeypatch, capsys):
+def test_report_without_matplotlib_writes_the_table_and_says_why_no_plot(tmp_path, monkeypatch,
+                                                                          capsys):
     import importlib.util
 
     for job, top in enumerate((0.2, 0.4)):
@@ -123,13 +124,27 @@ def test_report_without_matplotlib_draws_one_metric_with_opencv(tmp_path, monkey
     real = importlib.util.find_spec
     monkeypatch.setattr(importlib.util, "find_spec",
                         lambda name, *a: None if name == "matplotlib" else real(name, *a))
-    run(revlight.compose(["task=report", f"sweep_dir={tmp_path}", "task.metric=noc.d1",
-                          f"output_dir={tmp_path / 'r'}"]))
-    plot = io.read_image(tmp_path / "report.png")
-    assert plot.shape == (480, 720, 3) and not (tmp_path / "report.svg").exists()
-    line = np.all(np.abs(plot * 255 - np.array([31, 119, 180])) < 3, axis=-1)
-    assert line.sum() > 200  # the series is drawn
-    assert "pip install 'revlight[plot]'" in capsys.readouterr().out
+    result = run(revlight.compose(["task=report", f"sweep_dir={tmp_path}", "task.metric=noc.d1",
+                                   f"output_dir={tmp_path / 'r'}"]))
+    assert "plot" not in result and not (tmp_path / "report.png").exists()
+    assert (tmp_path / "report.md").is_file()
+    assert "no plot: matplotlib is not installed (pip install 'revlight[plot]')" in capsys.readouterr().out
+
+
+def test_report_plot_has_units_marks_failed_jobs_and_the_trade_off_of_proxies(tmp_path):
+    for job, (top, density, d1) in enumerate([(0.2, 20.0, 2.0), (0.4, 40.0, 3.5), (0.6, None, None),
+                                              (0.8, 80.0, 7.0)]):
+        folder = tmp_path / str(job)
+        (folder / ".hydra").mkdir(parents=True)
+        (folder / ".hydra" / "overrides.yaml").write_text(f"- filter.top={top}\n")
+        if density is not None:
+            (folder / "metrics.json").write_text(json.dumps(
+                {"noc": {"d1": d1, "epe": 1.0, "density": density}}))
+    run(revlight.compose(["task=report", f"sweep_dir={tmp_path}", f"output_dir={tmp_path / 'r'}"]))
+    svg = (tmp_path / "report.svg").read_text()
+    for label in ("noc d1 (%)", "noc epe (px)", "noc density (%)", "job 2: no metrics",
+                  "D1 against density (noc)"):
+        assert f"<!-- {label} -->" in svg, label
 
 
 def test_the_slurm_launcher_config_composes():
