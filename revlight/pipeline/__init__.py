@@ -38,7 +38,7 @@ Experiments that share a ``task.cache_dir`` share their common stages: ``psmnet_
 ``stereodepth_mcn_bmw`` then compute the proxies, the MCN and the consensus once. A stage runs
 under an exclusive lock on ``<cache>/.locks/<stage>-<key>``, so parallel jobs of a sweep
 (``hydra/launcher=joblib``) that need the same stage wait for the first one and reuse it (the
-lock is ``fcntl.flock``: reliable on local disks, not on every network file system). Under
+lock is ``filelock``'s, flock on POSIX: reliable on local disks, not on every network file system). Under
 ``trainer=ddp`` every rank runs every stage (each task splits its work between them), rank 0
 alone takes the locks and writes ``stage.json`` and the results; the other ranks follow the
 ``stage.json`` files they find. Parallel sweep jobs that each use several processes should

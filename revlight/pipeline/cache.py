@@ -4,7 +4,6 @@ the lock a stage runs under."""
 from __future__ import annotations
 
 import contextlib
-import fcntl
 import hashlib
 import json
 import logging
@@ -79,16 +78,15 @@ def rank() -> int:
 
 @contextlib.contextmanager
 def locked(path: Path) -> Iterator[None]:
-    """Hold an exclusive lock on ``path`` (another process taking it waits). Lock files live
+    """Hold an exclusive lock on ``path`` (another process taking it waits; ``filelock``'s
+    lock, so on every platform). Lock files live
     apart from the stage folders, so a listing of the cache shows only stages. Under
     ``trainer=ddp`` only rank 0 locks: the other ranks run each stage beside it."""
     if rank() != 0:
         yield
         return
+    from filelock import FileLock
+
     path.parent.mkdir(parents=True, exist_ok=True)
-    with open(path, "a+") as handle:
-        fcntl.flock(handle, fcntl.LOCK_EX)
-        try:
-            yield
-        finally:
-            fcntl.flock(handle, fcntl.LOCK_UN)
+    with FileLock(str(path)):  # flock on POSIX, msvcrt on Windows
+        yield

@@ -319,3 +319,27 @@ def test_task_settings_compose_through_hydra_with_plugins():
     with pytest.raises(ValueError, match="no data config 'nowhere'; there are: drivingstereo, "
                                          "drivingstereo_train, eth3d"):
         compose_option("data", "nowhere")
+
+
+def test_a_stage_lock_makes_a_second_taker_wait(tmp_path):
+    import threading
+    import time
+
+    from revlight.pipeline.cache import locked
+
+    path = tmp_path / ".locks" / "distill-abc"
+    held, order = threading.Event(), []
+
+    def first():
+        with locked(path):
+            held.set()
+            time.sleep(0.3)
+            order.append("first releases")
+
+    thread = threading.Thread(target=first)
+    thread.start()
+    assert held.wait(120)  # (the first lock imports Lightning: seconds on a busy machine)
+    with locked(path):  # another handle on the same file: waits for the first
+        order.append("second holds")
+    thread.join()
+    assert order == ["first releases", "second holds"]
