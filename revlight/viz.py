@@ -110,17 +110,23 @@ def _label(panel: np.ndarray, text: str) -> np.ndarray:
     panel = np.ascontiguousarray(panel).copy()
     font, scale = cv2.FONT_HERSHEY_SIMPLEX, 0.4
     (tw, th), base = cv2.getTextSize(text, font, scale, 1)
+    while tw + 6 > panel.shape[1] and len(text) > 4:  # cut to the panel: labels never overlap
+        text = text[:-4] + "..."
+        (tw, th), base = cv2.getTextSize(text, font, scale, 1)
     cv2.rectangle(panel, (0, 0), (tw + 6, th + base + 4), (0, 0, 0), -1)
     cv2.putText(panel, text, (3, th + 3), font, scale, (255, 255, 255), 1, cv2.LINE_AA)
     return panel
 
 
 def comparison_sheet(image: np.ndarray, gt: np.ndarray, gt_noc: np.ndarray | None,
-                     maps: dict[str, np.ndarray], max_disp: float | None = None) -> np.ndarray:
+                     maps: dict[str, np.ndarray], max_disp: float | None = None,
+                     legend: bool = True) -> np.ndarray:
     """One frame's disparity maps side by side with their errors, labelled.
 
     Rows: the image beside the ground truth, then for each of ``maps`` the map (KITTI colours,
-    invalid black) beside its error image (``error_image``; black where it has no value).
+    no value in grey) beside its error image (``error_image``; black where it has no value);
+    with ``legend``, the error legend and the colour bar under them. Labels longer than their
+    panel are cut.
 
     Args:
         image: H x W x 3 RGB (float in [0, 1] or uint8).
@@ -129,7 +135,7 @@ def comparison_sheet(image: np.ndarray, gt: np.ndarray, gt_noc: np.ndarray | Non
         max_disp: top of the colour scale (default: the ground truth's maximum).
 
     Returns:
-        (1 + len(maps)) H x 2 W x 3 uint8 RGB.
+        (1 + len(maps)) H (+ the legend's rows) x 2 W x 3 uint8 RGB.
     """
     gt = np.asarray(gt, dtype=np.float64)
     for name, disparity in maps.items():
@@ -146,6 +152,9 @@ def comparison_sheet(image: np.ndarray, gt: np.ndarray, gt_noc: np.ndarray | Non
             _label(colorize_disparity(disparity, max_disp), map_label(name, disparity, "")),
             _label(error_image(disparity, gt, gt_noc), f"{name} error"),
         ], 1))
+    if legend:
+        width = 2 * gt.shape[1]
+        rows += [error_legend(width), colour_bar(width, max_disp or 1.0, "px")]
     return stack_rows(*rows)
 
 

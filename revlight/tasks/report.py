@@ -15,6 +15,10 @@ keys), and writes into ``DIR``:
   in sweep order); for a sweep of sparse labels (proxies, consensus), a last panel of D1
   against density, Table 1's trade-off.
 
+With ``task.frame=<id>``, ``report_<id>.png``: that frame's map of every job (its
+predictions, consensus or proxies) beside its error, labelled with the job's swept values,
+with the legends.
+
 Jobs with no ``metrics.json`` (failed, still running, or a task that measures nothing) are
 listed as such in the table and marked on the plot where they would be.
 """
@@ -27,6 +31,7 @@ from typing import Any
 
 from omegaconf import OmegaConf
 
+from revlight.data import io
 from revlight.data.io import DataError, atomic_write_text
 from revlight.tables import markdown_table
 
@@ -238,6 +243,68 @@ def trade_off(jobs: list[dict[str, Any]], keys: list[str]) -> dict[str, tuple[fl
     return points
 
 
+#: Where a job's map of a frame is looked for, in this order (a pipeline job's stage folders
+#: included): a network's predictions, the consensus, proxies.
+MAP_FOLDERS = ("predictions", "consensus", "proxies")
+
+
+def job_map(folder: Path, frame: str) -> Path | None:
+    """The job's disparity map of ``frame`` (``<folder>/**/<MAP_FOLDERS>/<frame>.png``; a
+    pipeline job's stage folders are read through its ``stages.json``), or None."""
+    roots = [folder]
+    stages = folder / "stages.json"
+    if stages.is_file():
+        roots += [Path(stage["folder"]) for stage in json.loads(stages.read_text()).values()
+                  if isinstance(stage, dict) and stage.get("folder")][::-1]  # latest first
+    for kind in MAP_FOLDERS:
+        for root in roots:
+            found = sorted(root.glob(f"**/{kind}/{frame}.png"))
+            if found:
+                return found[0]
+    return None
+
+
+def sweep_sheet(jobs: list[dict[str, Any]], keys: list[str], sweep_dir: Path, frame: str,
+                max_disp: float | None = None) -> Path:
+    """``DIR/report_<frame>.png``: the frame's map of every job that has one, side by side with
+    its error against the ground truth (``revlight.viz.comparison_sheet``, legends below),
+    labelled with the job's swept values; the frame is read with the first such job's data
+    config (its ``data``, else its ``test_data``).
+
+    Raises:
+        DataError: no job has a map of ``frame``, or its dataset has no such frame.
+    """
+    from revlight.data.module import dataset_from_config
+    from revlight.viz import comparison_sheet
+
+    maps, config = {}, None
+    for job in jobs:
+        path = job_map(sweep_dir / job["job"], frame)
+        if path is None:
+            continue
+        name = ", ".join(f"{k}={job['overrides'].get(k, '')}" for k in keys) or f"job {job['job']}"
+        maps[f"{job['job']}: {name}"] = io.read_disparity(path)
+        config = config or OmegaConf.load(sweep_dir / job["job"] / ".hydra" / "config.yaml")
+    if not maps:
+        raise DataError(sweep_dir, f"no job holds a map of frame {frame!r} (looked for "
+                                   f"{', '.join(f'{k}/{frame}.png' for k in MAP_FOLDERS)})")
+    sample = None
+    for data in (config.get("data"), config.get("test_data")):
+        if data is None:
+            continue
+        dataset = dataset_from_config(data)
+        if frame in dataset.ids:
+            sample = dataset[dataset.ids.index(frame)]
+            break
+    if sample is None or "gt" not in sample:
+        raise DataError(sweep_dir, f"frame {frame!r} with ground truth is in neither the data "
+                                   "nor the test_data of the jobs' config")
+    plane = lambda key: sample[key][0].numpy() if key in sample else None  # noqa: E731
+    sheet = comparison_sheet(sample["left"].permute(1, 2, 0).numpy(), plane("gt"),
+                             plane("gt_noc"), maps, max_disp)
+    return io.write_image(sweep_dir / f"report_{frame}.png", sheet)
+
+
 def _metrics(value: Any) -> list[str]:
     """``task.metric`` as a list: one name, a comma-separated string, or a list."""
     if isinstance(value, str):
@@ -276,4 +343,9 @@ def report(cfg: Any) -> dict[str, Any]:
             png, svg = plot_sweep_matplotlib(jobs, keys, x, metrics, sweep_dir / "report")
             files["plot"], files["svg"] = str(png), str(svg)
             print(f"plot of {', '.join(metrics)} against {x}: {files['plot']}")
+    if cfg.task.get("frame") is not None:
+        chosen = (cfg.get("viz") or {}).get("max_disp")
+        files["sheet"] = str(sweep_sheet(jobs, keys, sweep_dir, str(cfg.task.frame),
+                                         float(chosen) if chosen else None))
+        print(f"frame {cfg.task.frame} of every job: {files['sheet']}")
     return {"swept": keys, "jobs": jobs, **files}

@@ -137,15 +137,17 @@ def test_onnx_export_at_kitti_sizes_static_and_dynamic(name, tmp_path):
 
     torch.manual_seed(0)
     net = revlight.build("backbone", name).eval()  # its default max_disp (192)
+    up = lambda v: -(-v // net.multiple) * net.multiple  # noqa: E731 (as task=export rounds)
+    kitti = (384, up(1248))  # iResNet's multiple of 64 takes 384 x 1280
     sessions = {}
     for label, (height, width), dynamic in (("256", (256, 512), False),
-                                            ("384", (384, 1248), False),
+                                            ("384", kitti, False),
                                             ("any", (256, 512), True)):
         example = (torch.rand(1, 3, height, width), torch.rand(1, 3, height, width))
         export_onnx(net, tmp_path / f"{label}.onnx", example, dynamic=dynamic)
         sessions[label] = onnxruntime.InferenceSession(str(tmp_path / f"{label}.onnx"),
                                                        providers=["CPUExecutionProvider"])
     assert _onnx_matches(sessions["256"], net, 256, 512) > 0.999
-    assert _onnx_matches(sessions["384"], net, 384, 1248) > 0.999
-    for height, width in ((256, 512), (384, 1248)):  # one graph, both sizes
+    assert _onnx_matches(sessions["384"], net, *kitti) > 0.999
+    for height, width in ((256, 512), kitti):  # one graph, both sizes
         assert _onnx_matches(sessions["any"], net, height, width) > 0.999

@@ -156,7 +156,7 @@ def test_comparison_sheet_lays_out_maps_and_errors():
     wrong = gt + 10.0
     image = np.full((h, w, 3), 0.5, np.float32)
     sheet = comparison_sheet(image, gt, gt, {"exact": gt, "holes": holes, "wrong": wrong})
-    assert sheet.shape == (4 * h, 2 * w, 3) and sheet.dtype == np.uint8
+    assert sheet.shape == (4 * h + 42 + 28, 2 * w, 3) and sheet.dtype == np.uint8  # + legends
     corner = (slice(h - 10, h), slice(w - 30, w))  # clear of the labels
     exact_err = sheet[h:2 * h, w:][corner]
     assert (exact_err == (49, 54, 149)).all()  # the devkit's smallest error colour

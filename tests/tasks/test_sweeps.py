@@ -61,6 +61,19 @@ def test_a_sweep_and_its_report(data_root, tmp_path, launcher):
         assert f"<!-- {metric} against filter.top -->" in svg
     assert svg.count('<g id="line2d_') > 3 and result["svg"] == str(sweep / "report.svg")
     assert json.loads((sweep / "report.json").read_text())["swept"] == ["filter.top"]
+    # one frame of every job beside its error, labelled, with the legends
+    from revlight.viz import colorize_disparity
+
+    result = run(revlight.compose(["task=report", f"sweep_dir={sweep}", "task.frame=000000_10",
+                                   "viz.max_disp=48", f"output_dir={tmp_path / 'r'}"]))
+    sheet = io.read_raw_image(sweep / "report_000000_10.png", "a sheet")[:, :, ::-1]
+    proxy = io.read_disparity(sweep / "0" / "proxies" / "000000_10.png")
+    h, w = proxy.shape
+    assert sheet.shape == (3 * h + 42 + 28, 2 * w, 3) and result["sheet"].endswith(".png")
+    np.testing.assert_array_equal(sheet[h + 20:2 * h, :w], colorize_disparity(proxy, 48.0)[20:])
+    with pytest.raises(DataError, match="no job holds a map of frame 'nope'"):
+        run(revlight.compose(["task=report", f"sweep_dir={sweep}", "task.frame=nope",
+                              f"output_dir={tmp_path / 'r'}"]))
 
 
 def test_report_errors(tmp_path):
