@@ -76,6 +76,25 @@ class Conv3d(nn.Conv3d):
         return super()._conv_forward(input, weight, bias)
 
 
+def _count_onednn_convolutions() -> None:
+    """Teach ``torch.utils.flop_counter`` the FLOPs of ``aten.mkldnn_convolution``, which
+    :class:`Conv3d` calls and the counter does not know (it would count those layers as 0):
+    those of the same convolution through ``aten.convolution``."""
+    from torch.utils import flop_counter
+
+    op = torch.ops.aten.mkldnn_convolution
+    if op in flop_counter.flop_registry or op.default in flop_counter.flop_registry:
+        return
+
+    @flop_counter.register_flop_formula(op)
+    def _flops(x_shape, w_shape, _bias, _padding, _stride, _dilation, _groups, *args,
+               out_shape=None, **kwargs) -> int:
+        return flop_counter.conv_flop_count(x_shape, w_shape, out_shape, transposed=False)
+
+
+_count_onednn_convolutions()
+
+
 def conv_bn_3d(
     in_channels: int, out_channels: int, kernel_size: int, stride: int = 1, padding: int = 0
 ) -> nn.Sequential:
