@@ -91,11 +91,13 @@ def test_option_composes_and_names_a_component(group, option, tmp_path):
     elif group == "logger":
         import importlib.util
 
-        from revlight.loggers import MissingPackageError
+        from revlight.loggers import MissingPackageError, logger_specs
 
-        assert node.name in revlight.available("logger")
-        if node.name in ("wandb", "mlflow") and importlib.util.find_spec(node.name) is None:
-            with pytest.raises(MissingPackageError, match=f"revlight\\[{node.name}\\]"):
+        (spec,) = logger_specs(node)  # the option's settings sit under its name
+        assert list(node) == [option] and spec["name"] == option
+        assert spec["name"] in revlight.available("logger")
+        if option in ("wandb", "mlflow") and importlib.util.find_spec(option) is None:
+            with pytest.raises(MissingPackageError, match=f"revlight\\[{option}\\]"):
                 build_logger(node, str(tmp_path))
         else:
             build_logger(node, str(tmp_path))
