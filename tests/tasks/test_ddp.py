@@ -105,7 +105,11 @@ def test_ddp_train_stereo_splits_each_epoch_between_two_processes(mcn, tmp_path)
     net = revlight.load_backbone("stereodepth", tmp_path / "checkpoints" / "last.ckpt",
                                  max_disp=48)
     assert not net.training
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["checkpoints"]
+    # the outputs, and the run's record (Hydra's .hydra/, the log of each process)
+    names = {p.name for p in tmp_path.iterdir()}
+    logs = {n for n in names if n.endswith(".log")}
+    assert names - logs == {".hydra", "checkpoints"}, names
+    assert "revlight.log" in logs and any("process_1" in n for n in logs), logs
 
 
 def test_ddp_proxies_split_the_frames_resume_and_sum_the_metrics(mcn):
