@@ -169,7 +169,8 @@ def training_sheet(image: np.ndarray, proxy: np.ndarray, prediction: np.ndarray,
         max_disp: top of the colour scale (default: the larger of the two maps' maxima).
 
     Returns:
-        2 H x 2 W x 3 uint8 RGB.
+        2 H + 70 x 2 W x 3 uint8 RGB: the four panels over the error legend and the colour
+        bar.
     """
     proxy, prediction = np.asarray(proxy, np.float64), np.asarray(prediction, np.float64)
     if max_disp is None:
@@ -179,7 +180,8 @@ def training_sheet(image: np.ndarray, proxy: np.ndarray, prediction: np.ndarray,
                           _label(colorize_disparity(proxy, max_disp), map_label("proxy", proxy, ""))], 1)
     bottom = np.concatenate([_label(colorize_disparity(prediction, max_disp), "prediction"),
                              _label(error_image(prediction, proxy), "error vs proxy")], 1)
-    return stack_rows(top, bottom)
+    width = 2 * proxy.shape[1]
+    return stack_rows(top, bottom, error_legend(width), colour_bar(width, max_disp, "px"))
 
 
 def _text(canvas: np.ndarray, text: str, x: int, y: int, scale: float = 0.35) -> None:

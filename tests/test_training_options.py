@@ -65,8 +65,9 @@ def test_tensorboard_event_file_holds_the_scalars_and_sample_sheets(root, tmp_pa
     assert [e.step for e in acc.Scalars("train/loss")] == [0, 1, 2, 3]
     images = acc.Images("train/sample")
     assert [e.step for e in images] == [2, 4]
-    # the sheet: 2 x 2 panels of the 64 x 128 crop (image, proxy; prediction, error)
-    assert (images[0].width, images[0].height) == (256, 128)
+    # the sheet: 2 x 2 panels of the 64 x 128 crop (image, proxy; prediction, error) over the
+    # error legend (42 rows) and the colour bar (28)
+    assert (images[0].width, images[0].height) == (256, 128 + 42 + 28)
 
 
 def test_two_loggers_at_once_both_log_the_run(root, tmp_path):
