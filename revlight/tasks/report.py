@@ -70,6 +70,11 @@ def read_jobs(sweep_dir: Path) -> list[dict[str, Any]]:
     return jobs
 
 
+def job_label(job: dict[str, Any], keys: list[str]) -> str:
+    """A job's values of ``keys``: ``matcher=bm, filter.top=0.4`` (empty without keys)."""
+    return ", ".join(f"{k}={job['overrides'].get(k, '')}" for k in keys)
+
+
 def swept_keys(jobs: list[dict[str, Any]]) -> list[str]:
     """The override keys whose value is not the same in every job, in command-line order."""
     keys: list[str] = []
@@ -123,7 +128,7 @@ def sweep_series(jobs: list[dict[str, Any]], keys: list[str], x: str, metric: st
         y = _lookup(job["metrics"], metric)
         if y is None:
             continue
-        name = ", ".join(f"{k}={job['overrides'].get(k, '')}" for k in keys if k != x) or metric
+        name = job_label(job, [k for k in keys if k != x]) or metric
         pos = _number(value) if numeric else float(categories.index(value))
         series.setdefault(name, []).append((pos, y))
     if not series:
@@ -236,7 +241,7 @@ def trade_off(jobs: list[dict[str, Any]], keys: list[str]) -> dict[str, tuple[fl
     for job in jobs:
         density, d1 = _lookup(job["metrics"], "noc.density"), _lookup(job["metrics"], "noc.d1")
         if density is not None and d1 is not None:
-            name = ", ".join(f"{k}={job['overrides'].get(k, '')}" for k in keys) or str(job["job"])
+            name = job_label(job, keys) or str(job["job"])
             points[name] = (density, d1)
     if len(points) < 2 or all(density >= 99.95 for density, _ in points.values()):
         return None
@@ -282,7 +287,7 @@ def sweep_sheet(jobs: list[dict[str, Any]], keys: list[str], sweep_dir: Path, fr
         path = job_map(sweep_dir / job["job"], frame)
         if path is None:
             continue
-        name = ", ".join(f"{k}={job['overrides'].get(k, '')}" for k in keys) or f"job {job['job']}"
+        name = job_label(job, keys) or f"job {job['job']}"
         maps[f"{job['job']}: {name}"] = io.read_disparity(path)
         config = config or OmegaConf.load(sweep_dir / job["job"] / ".hydra" / "config.yaml")
     if not maps:
