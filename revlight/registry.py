@@ -103,6 +103,8 @@ class Contract:
     doc: str
     check: Callable[[Any], bool] | None = None
     expected: str = ""
+    #: What a built object becomes once checked (the filters: one that takes arrays).
+    adapt: Callable[[Any], Any] | None = None
 
 
 def instance_of(path: str) -> Callable[[Any], bool]:
@@ -306,7 +308,7 @@ class Registry:
                 f"{self.kind} '{name}' from {entry.provider} ({entry.module}) built "
                 f"{type(obj).__name__}, which is not {self.contract.expected}: {self.contract.doc}"
             )
-        return obj
+        return obj if self.contract.adapt is None else self.contract.adapt(obj)
 
     def _unknown(
         self, name: str, failure: tuple[str, BaseException | None] | None

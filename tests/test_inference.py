@@ -71,6 +71,36 @@ def test_plugin_matchers_and_filters_take_arrays():
     assert torch.equal(sad(left, right).disparity, sad(_tensor(left), _tensor(right)).disparity)
 
 
+def test_a_filter_that_knows_only_tensors_takes_arrays_when_the_registry_builds_it(
+        isolated_registries):
+    class LeftHalf:  # a plugin's filter, written for tensors
+        def __init__(self, share: float = 0.5) -> None:
+            self.share = share
+
+        def __call__(self, matching, left, right, matcher=None):
+            assert isinstance(left, torch.Tensor) and isinstance(right, torch.Tensor)
+            keep = matching.disparity > 0
+            keep[..., int(keep.shape[-1] * self.share):] = False
+            return keep
+
+    revlight.register("filter", "left_half")(LeftHalf)
+    left, right = _shifted_pair()
+    bm = revlight.build("matcher", "bm", max_disp=16)
+    matching = bm(left, right)
+    built = revlight.build("filter", "left_half", share=0.25)
+    assert isinstance(built, LeftHalf) and built.share == 0.25  # itself, its call decorated
+    expected = LeftHalf(0.25)(matching, _tensor(left), _tensor(right), bm)
+    assert torch.equal(built(matching, left, right, bm), expected)
+    assert type(revlight.build("filter", "wild")).__name__ == "WILD"  # the built-ins as they are
+
+    def everything(matching, left, right, matcher=None):  # a function, from a factory
+        assert isinstance(left, torch.Tensor)
+        return matching.disparity >= 0
+
+    revlight.register("filter", "everything", lambda: everything)
+    assert revlight.build("filter", "everything")(matching, left, right, bm).all()
+
+
 def test_grey_and_batched_arrays_and_what_is_refused():
     left, right = _shifted_pair()
     grey = revlight.as_image(left[:, :, 0])
