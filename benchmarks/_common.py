@@ -4,7 +4,8 @@
   size, in seconds, with toy inputs made in DIR), :func:`apply_smoke`, :func:`require`,
   :func:`set_threads`.
 - Measurements in child processes, so that each one's peak memory is its own:
-  :func:`run_children` in the parent, :func:`answer_child` in the child; jobs and results
+  :func:`run_children` in the parent (:func:`run_children_at_once`: side by side),
+  :func:`answer_child` in the child; jobs and results
   travel as JSON; a failed child raises :class:`ChildError` with its stderr.
 - Peak memory: :class:`PeakMemory`, the growth of the process's peak resident set
   (``ru_maxrss``) over a baseline on the CPU, as every figure in docs/benchmarks.md was
@@ -190,6 +191,16 @@ def run_children(script: str | Path, jobs: Iterable[dict], together: bool = Fals
         return
     for job in jobs:
         yield run_child(script, [job])[0]
+
+
+def run_children_at_once(script: str | Path, jobs: Sequence[dict]) -> list[Any]:
+    """Each job in a child process of its own, all of them running at the same time (what
+    the machine's cores do side by side); their results in order, see :func:`run_child`."""
+    import concurrent.futures
+
+    jobs = list(jobs)
+    with concurrent.futures.ThreadPoolExecutor(len(jobs)) as pool:
+        return list(pool.map(lambda job: run_child(script, [job])[0], jobs))
 
 
 def answer_child(spec: str, measure: Callable[..., Any]) -> None:
@@ -430,9 +441,10 @@ def frames(size: dict, batch: int, generator: Any, key: str = "frame") -> dict:
             "proxy": proxy(), "proxy_right": proxy()}
 
 
-def mcn_step(size: dict, channels_last: bool, compiled: bool = False) -> Callable[[], None]:
-    """The MCN's training step; ``compiled``: its forward and losses through
-    ``torch.compile`` (compiled here, its seconds printed)."""
+def mcn_step(size: dict, channels_last: bool, compiled: bool = False,
+             batch_size: int = 2) -> Callable[[], None]:
+    """The MCN's training step on a batch of ``batch_size`` crops; ``compiled``: its forward
+    and losses through ``torch.compile`` (compiled here, its seconds printed)."""
     import torch
 
     from revlight.completion.module import MCNModule
@@ -442,7 +454,7 @@ def mcn_step(size: dict, channels_last: bool, compiled: bool = False) -> Callabl
     module = MCNModule({"name": "monoresmatch", "width": size["width"]},
                        channels_last=channels_last)
     module.layout()
-    batch = frames(size, 2, torch.Generator().manual_seed(0), "mcn_crop")
+    batch = frames(size, batch_size, torch.Generator().manual_seed(0), "mcn_crop")
     optimizer = build_optimizer(module.parameters(), None, 1e-4)
     losses = torch.compile(module.losses) if compiled else module.losses
 

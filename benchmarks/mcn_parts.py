@@ -15,7 +15,15 @@ Rows (each the median of ``--runs`` calls after a warm-up):
 - ``MCN train step: convolutions`` / ``MCN train step: the rest``: ``torch.profiler``'s self
   CPU time of the convolutions (forward and backward) in one training step at the README's
   sizes (B2, 128 x 192 crops, width 0.25), and of everything else, with the convolutions'
-  GFLOP/s.
+  GFLOP/s;
+- the two cores, three ways (each the mean of ``--runs`` steps after a warm-up, the MCN step
+  at the README's sizes): ``MCN train step, one process`` (B2 on ``--threads`` threads, as
+  ``task=train_mcn`` runs it, in a child process), ``MCN train step, two processes side by
+  side`` (B1 in each of two child processes of one thread running at the same time, the
+  slower one's time: what a data-parallel step over the two cores could at best take,
+  before the gradients are exchanged), ``MCN train step, two Python threads`` (the batch
+  split in two halves, each half's losses and gradients on a thread of its own with one
+  torch thread, the gradients summed, one Adam step).
 
     python benchmarks/mcn_parts.py --threads 2
 """
@@ -24,9 +32,11 @@ from __future__ import annotations
 
 import statistics
 import time
+from collections.abc import Callable
 
 from _common import (SIZES, SMOKE_SIZES, answer_child, apply_smoke, benchmark_parser,
-                     counted, markdown_table, mcn_step, run_child, set_threads)
+                     counted, frames, markdown_table, mcn_step, run_child,
+                     run_children_at_once, set_threads)
 
 CONVOLUTIONS = ("aten::mkldnn_convolution", "aten::convolution_backward", "aten::_convolution",
                 "aten::convolution")
@@ -94,13 +104,84 @@ def step_rows(runs: int, smoke: bool) -> list[tuple[str, str, float]]:
             ("MCN train step: the rest", shape, total - conv)]
 
 
-def child(batch: int, runs: int, keep: bool, threads: int) -> float:
-    """A concatenation child: torch's threads only, malloc as the process starts with it
-    unless ``keep`` (so not :func:`_common.set_threads`, which keeps freed memory)."""
+def mean_seconds(fn, runs: int) -> float:
+    fn()
+    start = time.perf_counter()
+    for _ in range(runs):
+        fn()
+    return (time.perf_counter() - start) / runs
+
+
+def step_child(batch: int, runs: int, threads: int, smoke: bool) -> float:
+    """In a child process: the MCN's training step on ``batch`` crops, on ``threads`` torch
+    threads, as the training runs (:func:`_common.set_threads`)."""
+    set_threads(threads)
+    return mean_seconds(mcn_step(dict(SMOKE_SIZES if smoke else SIZES), True,
+                                 batch_size=batch), runs)
+
+
+def threaded_step(size: dict) -> Callable[[], None]:
+    """The MCN's step with the batch of 2 split over two Python threads of one torch thread
+    each: each half's losses (halved) and gradients on its thread, their sum, one Adam step."""
+    import concurrent.futures
+
     import torch
 
-    torch.set_num_threads(threads)
-    return concatenation_child(batch, runs, keep)
+    from revlight.completion.module import MCNModule
+    from revlight.optim import build_optimizer
+
+    torch.manual_seed(0)
+    module = MCNModule({"name": "monoresmatch", "width": size["width"]}, channels_last=True)
+    module.layout()
+    batch = frames(size, 2, torch.Generator().manual_seed(0), "mcn_crop")
+    halves = [{key: value[i:i + 1] if torch.is_tensor(value) else value
+               for key, value in batch.items()} for i in range(2)]
+    params = [p for p in module.parameters() if p.requires_grad]
+    optimizer = build_optimizer(params, None, 1e-4)
+    pool = concurrent.futures.ThreadPoolExecutor(2, initializer=torch.set_num_threads,
+                                                 initargs=(1,))
+
+    def half(part: dict) -> tuple:
+        return torch.autograd.grad(module.losses(part)["loss"] * 0.5, params,
+                                   allow_unused=True)
+
+    def step() -> None:
+        optimizer.zero_grad()
+        first, second = pool.map(half, halves)
+        for p, a, b in zip(params, first, second):
+            p.grad = b if a is None else a if b is None else a + b
+        optimizer.step()
+
+    return step
+
+
+def core_rows(runs: int, threads: int, smoke: bool) -> list[tuple[str, str, float]]:
+    size = dict(SMOKE_SIZES if smoke else SIZES)
+    shape = f"{size['mcn_crop'][0]} x {size['mcn_crop'][1]}, width {size['width']}"
+    job = {"kind": "step", "runs": runs, "smoke": smoke}
+    one = run_child(__file__, [{**job, "batch": 2, "threads": threads}])[0]
+    side = run_children_at_once(__file__, [{**job, "batch": 1, "threads": 1}] * 2)
+    import torch
+
+    before = torch.get_num_threads()
+    threaded = mean_seconds(threaded_step(size), runs)
+    torch.set_num_threads(before)
+    return [("MCN train step, one process", f"B2, {shape}, {threads} threads", one),
+            ("MCN train step, two processes side by side",
+             f"B1 each, {shape}, 1 thread each (the slower)", max(side)),
+            ("MCN train step, two Python threads", f"B1 each, {shape}, 1 thread each", threaded)]
+
+
+def child(kind: str = "concatenation", **job) -> float:
+    """A child's measurement: ``step`` (:func:`step_child`) or a concatenation, with torch's
+    threads only, malloc as the process starts with it unless ``keep`` (so not
+    :func:`_common.set_threads`, which keeps freed memory)."""
+    if kind == "step":
+        return step_child(**job)
+    import torch
+
+    torch.set_num_threads(job["threads"])
+    return concatenation_child(job["batch"], job["runs"], job["keep"])
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -123,6 +204,7 @@ def main(argv: list[str] | None = None) -> None:
         rows.append((f"concatenation, {'kept' if keep else 'fresh'} memory",
                      f"B{cat_batch}, 8 + 2 + 8 x 128 x 384, channels-last", seconds))
     rows += step_rows(args.runs, smoke)
+    rows += core_rows(args.runs, args.threads, smoke)
     print(markdown_table(("what", "size", "ms"),
                          [(what, shape, f"{seconds * 1000:.1f}") for what, shape, seconds in rows],
                          "llr"))
