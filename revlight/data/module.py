@@ -11,23 +11,40 @@ from torch.utils.data import DataLoader, Dataset
 from revlight.data.augment import Augment
 from revlight.registry import build
 
-#: Keys of a ``data`` config that are not the dataset's arguments: loading settings, the
-#: dataset's disparity range (``max_disp``, read by the matcher and network configs) and the
-#: method's constants at its resolution (``scale``, read by the filter and consensus configs).
-#: The pipeline's training lengths are the ``schedule`` group's, beside ``data``.
-NON_DATASET_KEYS = ("loader", "val_split", "max_disp", "mcn_size", "depth_baseline", "scale")
+#: Keys of a ``data`` config that configure the data module, not the dataset: how the
+#: trainings load it (``loader``: :class:`StereoDataModule`'s batch, workers, crop and
+#: augmentation) and the split they validate on (``val_split``). Every other key is the
+#: dataset's: an argument of its class, or one of its facts (``StereoDataset.FACTS``:
+#: ``max_disp``, ``depth_baseline``, ``mcn_size``, ``scale``), which :func:`dataset_from_config`
+#: sets on the dataset it builds. The pipeline's training lengths are the ``schedule``
+#: group's, beside ``data``.
+DATA_MODULE_KEYS = ("loader", "val_split")
 
 
-def dataset_from_config(data_cfg: Any, **overrides: Any) -> Dataset:
-    """Build the dataset a ``data`` config names, with ``overrides`` (``split=...``)."""
+def dataset_arguments(data_cfg: Any) -> tuple[str, dict[str, Any], dict[str, Any]]:
+    """A ``data`` config split into (the dataset's registered name, its class's arguments,
+    its facts); the data module's keys (:data:`DATA_MODULE_KEYS`) left out."""
+    from revlight.data.datasets.base import StereoDataset
+
     params = (
         OmegaConf.to_container(data_cfg, resolve=True)
         if isinstance(data_cfg, DictConfig) else dict(data_cfg)
     )
-    for key in NON_DATASET_KEYS:
+    for key in DATA_MODULE_KEYS:
         params.pop(key, None)
+    facts = {key: params.pop(key) for key in StereoDataset.FACTS if key in params}
+    return params.pop("name"), params, facts
+
+
+def dataset_from_config(data_cfg: Any, **overrides: Any) -> Dataset:
+    """Build the dataset a ``data`` config names, with ``overrides`` (``split=...``), and set
+    the config's facts on it (``dataset.max_disp``, ...)."""
+    name, params, facts = dataset_arguments(data_cfg)
     params.update(overrides)
-    return build("dataset", params.pop("name"), **params)
+    dataset = build("dataset", name, **params)
+    for key, value in facts.items():
+        setattr(dataset, key, value)
+    return dataset
 
 
 class Augmented(Dataset):

@@ -12,7 +12,6 @@ import pytest
 from omegaconf import OmegaConf
 
 import revlight
-from revlight.app import CONFIG_MODULE, VERSION_BASE
 
 CONF = Path(__file__).resolve().parents[2] / "conf"
 EXPERIMENTS = sorted(p.stem for p in (CONF / "experiment").glob("*.yaml"))
@@ -28,9 +27,11 @@ def own_keys(path: Path) -> dict:
 
 def with_hydra(overrides: list[str]):
     """The composed config with its ``hydra`` node (the run folder)."""
-    from hydra import compose, initialize_config_module
+    from hydra import compose
 
-    with initialize_config_module(config_module=CONFIG_MODULE, version_base=VERSION_BASE):
+    from revlight._hydra import composing
+
+    with composing():  # revlight's search path and run-folder resolvers, as the app has them
         return compose(config_name="config", overrides=overrides, return_hydra_config=True)
 
 

@@ -120,15 +120,15 @@ def test_option_composes_and_names_a_component(group, option, tmp_path):
     elif group == "schedule":  # every option is a whole schedule, of the keys the pipeline reads
         assert set(node) == set(revlight.compose(["schedule=paper"]).schedule)
     elif group == "data":
-        # The dataset's arguments are its constructor's, and the loader's are the
-        # DataModule's; nothing is read (the data need not be there).
-        from revlight.data.module import NON_DATASET_KEYS, StereoDataModule
+        # Every key is the dataset's (its constructor's arguments, or its facts) or the
+        # DataModule's (loader, val_split); nothing is read (the data need not be there).
+        from revlight.data.datasets.base import StereoDataset
+        from revlight.data.module import DATA_MODULE_KEYS, StereoDataModule, dataset_arguments
 
-        params = OmegaConf.to_container(node, resolve=True)
-        name = params.pop("name")
-        for key in NON_DATASET_KEYS:
-            params.pop(key, None)
+        name, params, facts = dataset_arguments(node)
         check_arguments(registry("dataset").get(name), params, f"dataset '{name}'")
+        assert set(facts) <= set(StereoDataset.FACTS)
+        assert set(node) <= {"name", *params, *facts, *DATA_MODULE_KEYS}
         StereoDataModule(node, flip="stereo")
 
 

@@ -114,3 +114,27 @@ def test_a_drifted_default_is_found():
     assert [line.split(":")[0] for line in found] == ["a", "b", "c"]
     assert differences({"a": 1, "b": "${oc.select:data.max_disp,192}", "c": [0.5, 1]},
                        factory) == []
+
+
+def test_the_data_facts_have_one_default():
+    """The facts a ``data`` config sets (``max_disp``, ...) default to ``StereoDataset``'s, in
+    conf/base/data.yaml and in every component's lookup of them (``${oc.select:data.K,X}``)."""
+    import yaml
+    from omegaconf import OmegaConf
+
+    from revlight.data.datasets.base import StereoDataset
+
+    base = OmegaConf.to_container(OmegaConf.load(CONF / "base" / "data.yaml"))
+    for key in StereoDataset.FACTS:
+        assert base.get(key) == getattr(StereoDataset, key), key
+    lookup = re.compile(r"\$\{oc\.select:data\.(" + "|".join(StereoDataset.FACTS)
+                        + r"),([^}]*)\}")
+    found = 0
+    for root in ROOTS:
+        for path in root.rglob("*.yaml"):
+            for key, fallback in lookup.findall(path.read_text()):
+                found += 1
+                assert plain(yaml.safe_load(fallback)) == getattr(StereoDataset, key), (
+                    f"{path}: data.{key} falls back on {fallback}, the dataset's default is "
+                    f"{getattr(StereoDataset, key)}")
+    assert found >= 5  # the matchers' and backbones' max_disp

@@ -311,6 +311,9 @@ def test_write_all_under_revlight_data(tmp_path, monkeypatch):
         assert Path(cfg.data.root) == folder == tmp_path / layouts.LAYOUTS[name].folder
         dataset = dataset_from_config(cfg.data)
         assert len(dataset) == 1 and check_dataset(dataset)["len"] == 1
+        # the config's facts are the dataset's own
+        assert dataset.max_disp == cfg.data.max_disp
+        assert dataset.mcn_size == (None if cfg.data.mcn_size is None else list(cfg.data.mcn_size))
 
 
 def test_seeds_give_the_same_or_other_scenes(tmp_path):

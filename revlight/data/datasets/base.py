@@ -130,6 +130,23 @@ class StereoDataset(Dataset):
     #: Where the layout expects its files, for the same error.
     layout = ""
 
+    # The data's facts: what the rest of the method reads about this dataset. A ``data``
+    # config sets them (``data.max_disp=...``; :func:`revlight.data.module.dataset_from_config`
+    # gives them to the dataset it builds), and the component configs read them from there
+    # (``${oc.select:data.max_disp,192}``). The defaults are conf/base/data.yaml's.
+    #: The largest disparity of the data (px): matchers and networks default to it.
+    max_disp: int = 192
+    #: The baseline (m) the depth metrics assume; None: each frame's calibration.
+    depth_baseline: float | None = None
+    #: [height, width] the MCN trains and infers at, frames resized to it (None: padded).
+    mcn_size: list[int] | None = None
+    #: The method's constants at this data's resolution (``gamma``, ``wild_window``,
+    #: ``apkr_window``; empty: the KITTI-sized defaults of each component).
+    scale: dict | None = None
+
+    #: The names of the facts above, in the order a ``data`` config lists them.
+    FACTS = ("max_disp", "depth_baseline", "mcn_size", "scale")
+
     def __init__(
         self,
         root: str | Path,
