@@ -53,11 +53,11 @@ LAYERS: dict[str, dict[str, float]] = {
         "revlight.testing": 1.9,  # the test kit: checks of every kind, above all of them
     },
     "tasks": {
-        "revlight.tasks": 2.0,  # the package and its helpers: common, frames, trainers, scoring
+        "revlight.tasks": 2.0,  # the package and its helpers: common, frames, trainers, folder_scoring
         "revlight.tasks.common": 2.0,
         "revlight.tasks.trainers": 2.1,
         "revlight.tasks.frames": 2.2,
-        "revlight.tasks.scoring": 2.3,
+        "revlight.tasks.folder_scoring": 2.3,
         **{f"revlight.tasks.{name}": 2.5 for name in (
             "list", "synth", "check_data", "proxies", "train_mcn", "distill", "train_stereo",
             "predict", "evaluate", "export", "report")},
@@ -190,7 +190,7 @@ def test_no_circle():
     ("revlight.backbones.module", "revlight.tasks.trainers", True),  # a component, a task
     ("revlight.completion.module", "revlight.consensus", True),  # the next stage
     ("revlight.tasks.distill", "revlight.tasks.evaluate", True),  # a task, a peer task
-    ("revlight.tasks.distill", "revlight.tasks.scoring", False),  # a task, the task helpers
+    ("revlight.tasks.distill", "revlight.tasks.folder_scoring", False),  # a task, the task helpers
     ("revlight.consensus", "revlight.completion.inputs", False),  # the stage before
     ("revlight.matching.bm", "revlight.matching.census", False),  # its own room
     ("revlight.pipeline.task", "revlight.tasks.train_mcn", False),  # the pipeline, a task

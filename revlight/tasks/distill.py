@@ -30,7 +30,7 @@ from revlight.data.module import dataset_from_config
 from revlight.registry import build_from_config
 from revlight.tasks.common import output_dir, require_proxies, write_metrics
 from revlight.tasks.frames import FrameModule, predict_frames
-from revlight.tasks.scoring import score_folder, viz_scale
+from revlight.tasks.folder_scoring import score_folder, viz_scale
 
 log = logging.getLogger("revlight")
 

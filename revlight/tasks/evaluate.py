@@ -19,7 +19,7 @@ from typing import Any
 from revlight.data.io import DataError
 from revlight.data.module import dataset_from_config
 from revlight.tasks.common import load_model, output_dir, write_metrics
-from revlight.tasks.scoring import evaluate_folder, viz_scale
+from revlight.tasks.folder_scoring import evaluate_folder, viz_scale
 
 log = logging.getLogger("revlight")
 

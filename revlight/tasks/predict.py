@@ -26,7 +26,7 @@ from revlight.data.datasets.base import size_error
 from revlight.data.io import DataError
 from revlight.tasks.common import load_model, output_dir
 from revlight.tasks.frames import FrameModule, predict_frames
-from revlight.tasks.scoring import save_frame_viz, viz_scale
+from revlight.tasks.folder_scoring import save_frame_viz, viz_scale
 
 log = logging.getLogger("revlight")
 

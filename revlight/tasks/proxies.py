@@ -80,7 +80,7 @@ class ProxiesModule(FrameModule):
             self.metrics.update(proxy.to(batch["gt"].device), batch["gt"],
                                 gt_noc=batch.get("gt_noc"))
         if self.viz is not None and (done or not (self.viz / f"{sample_id}.png").is_file()):
-            from revlight.tasks.scoring import save_frame_viz
+            from revlight.tasks.folder_scoring import save_frame_viz
 
             save_frame_viz(self.viz / f"{sample_id}.png", batch, proxy, self.viz_max_disp,
                            name="proxies")
@@ -94,7 +94,7 @@ def proxies(cfg: Any) -> dict[str, dict[str, float]] | None:
     out = output_dir(cfg)
     source = build_from_config("proxy", cfg.proxy)
     dataset = dataset_from_config(cfg.data)
-    from revlight.tasks.scoring import viz_scale
+    from revlight.tasks.folder_scoring import viz_scale
 
     module = ProxiesModule(source, out, bool(cfg.task.overwrite), bool(cfg.task.right),
                            str(cfg.task.get("protocol") or "proxy"),

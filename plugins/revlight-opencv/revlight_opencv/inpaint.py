@@ -54,7 +54,7 @@ def inpaint_proxies(cfg: Any) -> dict[str, Any] | None:
     from revlight.data.module import dataset_from_config
     from revlight.metrics import TABLE1_COLUMNS, metrics_table, with_protocol
     from revlight.tasks.common import output_dir, progress, require_proxies, write_metrics
-    from revlight.tasks.scoring import score_folder
+    from revlight.tasks.folder_scoring import score_folder
 
     out = output_dir(cfg)
     sources = {"proxies": require_proxies(cfg, "inpaint_proxies")}
