@@ -210,15 +210,25 @@ def callback_from_spec(spec: Any, where: str, hint: str = "") -> Any:
     """The Lightning callback a ``{_target_: a.Class, **arguments}`` spec names, built by
     Hydra's ``instantiate``.
 
+    The target is checked before anything is called: it must be a ``Callback`` class. Its
+    arguments are passed as they are written (``_recursive_=False``: a nested ``_target_``
+    is a plain value, never called), so a config can only construct a callback.
+
     Raises:
         ValueError: the spec has no ``_target_``, or names something that is not a Callback
-            (the message names ``where`` the spec was given, and ``hint``).
+            class (the message names ``where`` the spec was given, and ``hint``).
     """
-    from hydra.utils import instantiate
+    from hydra.errors import HydraException
+    from hydra.utils import get_object, instantiate
 
     if not isinstance(spec, dict) or "_target_" not in spec:
         raise ValueError(f"{where} needs a _target_ (a callback class), got {spec!r}{hint}")
-    callback = instantiate(spec, _convert_="all")
-    if not isinstance(callback, Callback):
-        raise ValueError(f"{where}: {spec['_target_']} is not a Lightning Callback")
-    return callback
+    target = spec["_target_"]
+    try:
+        cls = get_object(target) if isinstance(target, str) else target
+    except (HydraException, ImportError, ValueError) as error:
+        raise ValueError(f"{where}: {target} is not a class that can be imported ({error})"
+                         f"{hint}") from None
+    if not (isinstance(cls, type) and issubclass(cls, Callback)):
+        raise ValueError(f"{where}: {target} is not a Lightning Callback class{hint}")
+    return instantiate(spec, _convert_="all", _recursive_=False)

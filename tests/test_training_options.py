@@ -168,6 +168,26 @@ def test_extra_callbacks_by_target(root, tmp_path):
         build_callbacks(cfg.callbacks, tmp_path, 10, validates=False, has_logger=False)
 
 
+def test_a_callback_target_is_checked_before_anything_is_called(tmp_path):
+    # a config names a function that would write a file: refused before it is called
+    made = tmp_path / "made.txt"
+    cfg = revlight.compose([f"+callbacks.extra.bad={{_target_: builtins.open, file: '{made}', "
+                            "mode: w}"])
+    with pytest.raises(ValueError, match="builtins.open is not a Lightning Callback class"):
+        build_callbacks(cfg.callbacks, tmp_path, 10, validates=False, has_logger=False)
+    assert not made.exists()
+    # a nested _target_ in a real callback's arguments is a value, never called
+    cfg = revlight.compose([
+        "+callbacks.extra.timer={_target_: lightning.pytorch.callbacks.Timer, "
+        f"duration: {{seconds: 5}}, verbose: {{_target_: builtins.open, file: '{made}', mode: w}}}}"])
+    built = build_callbacks(cfg.callbacks, tmp_path, 10, validates=False, has_logger=False)
+    assert any(type(c).__name__ == "Timer" for c in built)
+    assert not made.exists()
+    cfg = revlight.compose(["+callbacks.extra.bad={_target_: no.such.Module}"])
+    with pytest.raises(ValueError, match="no.such.Module is not a class that can be imported"):
+        build_callbacks(cfg.callbacks, tmp_path, 10, validates=False, has_logger=False)
+
+
 # -- optimisers and schedules -----------------------------------------------------------------
 def params() -> list[torch.nn.Parameter]:
     return [torch.nn.Parameter(torch.zeros(3))]
