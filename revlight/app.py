@@ -59,14 +59,24 @@ def _run_cli(cfg: DictConfig) -> Any:
     """:func:`run`, with the user's mistakes (bad data, unknown names, bad arguments or
     values, a full disk) told in one line that names the file, the key or the name, instead of
     a traceback; ``REVLIGHT_TRACEBACK=1`` shows the traceback instead."""
+    from lightning.pytorch.utilities.exceptions import SIGTERMException
+
+    from revlight import stopping
     from revlight.data.io import DataError
     from revlight.loggers import MissingPackageError
     from revlight.registry import ArgumentError, ContractError, RegistryError
 
+    stopping.install()
     try:
         result = run(cfg)
         _end_distributed()
         return result
+    except (stopping.Stopped, SIGTERMException) as exc:
+        where = str(exc) if isinstance(exc, stopping.Stopped) else (
+            "stopped by SIGTERM at the end of a training step")
+        print(f"error: {where}; what was written is kept, and the same command resumes",
+              file=sys.stderr)
+        sys.exit(stopping.EXIT_STATUS)
     except (DataError, RegistryError, ContractError, ArgumentError, MissingPackageError,
             ValueError, OSError) as exc:
         if os.environ.get("REVLIGHT_TRACEBACK", "0").lower() in ("1", "true", "yes"):

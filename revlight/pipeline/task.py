@@ -9,6 +9,7 @@ from typing import Any
 
 from omegaconf import DictConfig, OmegaConf
 
+from revlight import stopping
 from revlight.data.io import atomic_write_text
 from revlight.pipeline.cache import locked, rank, run_stage, stage_key
 from revlight.pipeline.contract import Stage, holds
@@ -66,6 +67,7 @@ def pipeline(cfg: Any) -> dict[str, Any] | None:
         folder = cache / f"{stage}-{key}"
         keys[stage], folders[stage] = key, folder
         scfg.output_dir = str(folder)
+        stopping.check(f"before the pipeline's stage {stage}")
         with locked(cache / ".locks" / f"{stage}-{key}"):
             results[stage] = run_stage(run_task, scfg, stage, key, folder, upstream)
     if rank() != 0:

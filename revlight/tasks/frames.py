@@ -40,6 +40,13 @@ class FrameModule(L.LightningModule):
         super().__init__()
         self.allow_zero_length_dataloader_with_multiple_devices = True
 
+    def on_predict_batch_start(self, batch: Any, batch_idx: int, dataloader_idx: int = 0) -> None:
+        """Before each frame: end here if a stop was asked for (SIGTERM; the frames done so
+        far are whole on disk and kept by the next run)."""
+        from revlight import stopping
+
+        stopping.check(f"after {batch_idx} frame(s) of this process")
+
 
 class RankFrames(Sampler[int]):
     """Frames ``rank, rank + world, ...`` of ``count``: each frame to exactly one process,

@@ -1,0 +1,83 @@
+"""SIGTERM, what a cluster scheduler sends before it kills a job: a real process, a real
+signal. A per-frame task ends before its next frame and a training at the end of its step,
+each with one line and exit status 143; what was written is kept and the same command
+resumes."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from revlight import stopping
+
+pytestmark = pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")
+
+
+def start(tmp_path: Path, *args: str) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "revlight", f"hydra.run.dir={tmp_path / 'run'}",
+                             *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            cwd=tmp_path, env={**os.environ, "PYTHONUNBUFFERED": "1"})
+
+
+def terminate_when(process: subprocess.Popen, ready, timeout: float = 120) -> tuple[int, str]:
+    """SIGTERM ``process`` once ``ready()`` holds; its exit status and stderr."""
+    deadline = time.monotonic() + timeout
+    while not ready():
+        assert process.poll() is None, f"ended before the signal: {process.communicate()[1]}"
+        assert time.monotonic() < deadline, "never ready"
+        time.sleep(0.05)
+    process.send_signal(signal.SIGTERM)
+    _, err = process.communicate(timeout=timeout)
+    return process.returncode, err
+
+
+def test_the_stop_status_is_a_sigterm_exit():
+    assert stopping.EXIT_STATUS == 143
+
+
+def test_a_per_frame_task_stops_before_its_next_frame_and_resumes(tmp_path):
+    data = [f"data.root={tmp_path / 'data'}", "debug=tiny", "data.n_train=80", "data.limit=80"]
+    made = subprocess.run([sys.executable, "-m", "revlight", "task=synth", *data,
+                           f"hydra.run.dir={tmp_path / 'run'}"], capture_output=True,
+                          text=True, cwd=tmp_path, timeout=300)
+    assert made.returncode == 0, made.stderr
+    out = tmp_path / "proxies"
+    args = ["task=proxies", *data, f"output_dir={out}", "task.save_viz=true"]
+    written = lambda: len(list((out / "proxies").glob("*.png"))) if (out / "proxies").is_dir() else 0  # noqa: E731
+    status, err = terminate_when(start(tmp_path, *args), lambda: written() >= 1)
+    assert status == 143, err
+    assert err.count("error:") == 1 and "error: stopped by SIGTERM after" in err, err
+    assert "Traceback" not in err
+    kept = written()
+    assert 1 <= kept < 80
+    assert not list((out / "proxies").glob("*.tmp*"))  # every file written whole
+    again = subprocess.run([sys.executable, "-m", "revlight", *args,
+                            f"hydra.run.dir={tmp_path / 'run'}"], capture_output=True,
+                           text=True, cwd=tmp_path, timeout=300)
+    assert again.returncode == 0, again.stderr
+    assert written() == 80
+    assert f"{kept} kept from an earlier run" in again.stderr
+
+
+def test_a_training_stops_at_the_end_of_its_step_with_one_line(tmp_path):
+    data = [f"data.root={tmp_path / 'data'}", "debug=tiny"]
+    made = subprocess.run([sys.executable, "-m", "revlight", "task=synth", *data,
+                           f"hydra.run.dir={tmp_path / 'run'}"], capture_output=True,
+                          text=True, cwd=tmp_path, timeout=300)
+    assert made.returncode == 0, made.stderr
+    out = tmp_path / "train"
+    process = start(tmp_path, "task=train_stereo", *data, "backbone=stereodepth",
+                    "trainer.accelerator=cpu", "trainer.max_steps=100000",
+                    "task.checkpoint_every=1", f"output_dir={out}",
+                    f"proxies={tmp_path / 'data' / 'training' / 'disp_occ_0'}")
+    status, err = terminate_when(process, (out / "checkpoints" / "last.ckpt").is_file)
+    assert status == 143, err
+    assert err.count("error:") == 1 and "error: stopped by SIGTERM" in err, err
+    assert "Traceback" not in err
+    assert (out / "checkpoints" / "last.ckpt").is_file()
