@@ -18,8 +18,6 @@ from typing import Any
 
 #: Set when a stop was asked for.
 requested = threading.Event()
-#: The signal that asked, for the message.
-_received: list[int] = []
 #: The exit status of a run a signal stopped.
 EXIT_STATUS = 128 + signal.SIGTERM
 
@@ -31,10 +29,10 @@ class Stopped(Exception):
 def _handler(previous: Any) -> Any:
     def handle(signum: int, frame: Any) -> None:
         requested.set()
-        _received.append(signum)
         if callable(previous):
             previous(signum, frame)
 
+    handle.asks_for_a_stop = True
     return handle
 
 
@@ -43,7 +41,7 @@ def install() -> None:
     if threading.current_thread() is not threading.main_thread():
         return
     previous = signal.getsignal(signal.SIGTERM)
-    if getattr(previous, "__qualname__", "").startswith("_handler."):
+    if getattr(previous, "asks_for_a_stop", False):
         return  # installed already
     signal.signal(signal.SIGTERM, _handler(previous))
 
@@ -51,5 +49,4 @@ def install() -> None:
 def check(where: str) -> None:
     """Raise :class:`Stopped` if a stop was asked for; ``where`` names the point reached."""
     if requested.is_set():
-        name = signal.Signals(_received[-1]).name if _received else "a signal"
-        raise Stopped(f"stopped by {name} {where}")
+        raise Stopped(f"stopped by SIGTERM {where}")
