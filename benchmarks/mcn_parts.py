@@ -36,7 +36,7 @@ from collections.abc import Callable
 
 from _common import (SIZES, SMOKE_SIZES, answer_child, apply_smoke, benchmark_parser,
                      counted, frames, markdown_table, mcn_step, run_child,
-                     run_children_at_once, set_threads)
+                     run_children_at_once, set_threads, time_calls)
 
 CONVOLUTIONS = ("aten::mkldnn_convolution", "aten::convolution_backward", "aten::_convolution",
                 "aten::convolution")
@@ -104,20 +104,12 @@ def step_rows(runs: int, smoke: bool) -> list[tuple[str, str, float]]:
             ("MCN train step: the rest", shape, total - conv)]
 
 
-def mean_seconds(fn, runs: int) -> float:
-    fn()
-    start = time.perf_counter()
-    for _ in range(runs):
-        fn()
-    return (time.perf_counter() - start) / runs
-
-
 def step_child(batch: int, runs: int, threads: int, smoke: bool) -> float:
     """In a child process: the MCN's training step on ``batch`` crops, on ``threads`` torch
     threads, as the training runs (:func:`_common.set_threads`)."""
     set_threads(threads)
-    return mean_seconds(mcn_step(dict(SMOKE_SIZES if smoke else SIZES), True,
-                                 batch_size=batch), runs)
+    return time_calls(mcn_step(dict(SMOKE_SIZES if smoke else SIZES), True,
+                               batch_size=batch), runs)[0]
 
 
 def threaded_step(size: dict) -> Callable[[], None]:
@@ -164,7 +156,7 @@ def core_rows(runs: int, threads: int, smoke: bool) -> list[tuple[str, str, floa
     import torch
 
     before = torch.get_num_threads()
-    threaded = mean_seconds(threaded_step(size), runs)
+    threaded = time_calls(threaded_step(size), runs)[0]
     torch.set_num_threads(before)
     return [("MCN train step, one process", f"B2, {shape}, {threads} threads", one),
             ("MCN train step, two processes side by side",
