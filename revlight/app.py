@@ -46,46 +46,84 @@ def process_settings() -> None:
 
 def run(cfg: DictConfig) -> Any:
     """Run the task the config names (``cfg.task.name``) and return what it returns, after
-    :func:`process_settings`."""
+    :func:`process_settings`, under the claim of its output folder where it writes one
+    (:mod:`revlight.tasks.claim`: one writer, and files tied to their settings)."""
     process_settings()
+    from revlight import validation
+
+    validation.check(cfg)
     tasks = registry("task")
     name = cfg.task.name
     entry = tasks.describe(name)
     log.info("running %s", entry)
-    return tasks.get(name)(cfg)
+    from revlight.tasks.claim import run_claimed
+
+    return run_claimed(tasks.get(name), cfg)
 
 
 def _run_cli(cfg: DictConfig) -> Any:
     """:func:`run`, with the user's mistakes (bad data, unknown names, bad arguments or
     values, a full disk) told in one line that names the file, the key or the name, instead of
-    a traceback; ``REVLIGHT_TRACEBACK=1`` shows the traceback instead."""
+    a traceback, and anything else in one line too (:func:`_one_line`); ``REVLIGHT_TRACEBACK=1``
+    shows the traceback instead. A signal's stop is one line and the signal's exit status."""
     from lightning.pytorch.utilities.exceptions import SIGTERMException
 
     from revlight import stopping
-    from revlight.data.io import DataError
-    from revlight.loggers import MissingPackageError
-    from revlight.registry import ArgumentError, ContractError, RegistryError
 
     stopping.install()
     try:
         result = run(cfg)
         _end_distributed()
         return result
-    except (stopping.Stopped, SIGTERMException) as exc:
-        where = str(exc) if isinstance(exc, stopping.Stopped) else (
-            "stopped by SIGTERM at the end of a training step")
+    except (stopping.Stopped, SIGTERMException, KeyboardInterrupt) as exc:
+        if isinstance(exc, stopping.Stopped):
+            where, status = str(exc), exc.status
+        elif isinstance(exc, KeyboardInterrupt):  # a second Ctrl+C: at once
+            where, status = "interrupted by a second SIGINT", 128 + 2
+        else:
+            where, status = "stopped by SIGTERM at the end of a training step", 143
+        _end_progress_bars()
         print(f"error: {where}; what was written is kept, and the same command resumes",
               file=sys.stderr)
-        sys.exit(stopping.EXIT_STATUS)
-    except (DataError, RegistryError, ContractError, ArgumentError, MissingPackageError,
-            ValueError, OSError) as exc:
+        sys.exit(status)
+    except Exception as exc:
         if os.environ.get("REVLIGHT_TRACEBACK", "0").lower() in ("1", "true", "yes"):
             raise
         log.debug("failed", exc_info=True)
-        print(f"error: {exc} (REVLIGHT_TRACEBACK=1 shows where)"
-              if not isinstance(exc, (DataError, RegistryError)) else f"error: {exc}",
-              file=sys.stderr)
+        _end_progress_bars()
+        print(f"error: {_one_line(exc)}", file=sys.stderr)
         sys.exit(1)
+
+
+def _one_line(exc: Exception) -> str:
+    """The error line of a failed run: the user's mistakes (bad data, unknown names, bad
+    arguments or values, a full disk) as they are told, anything else with its kind and a
+    pointer to the traceback."""
+    from revlight.data.io import DataError
+    from revlight.loggers import MissingPackageError
+    from revlight.registry import ArgumentError, ContractError, RegistryError
+    from revlight.validation import ConfigError
+
+    if isinstance(exc, (DataError, RegistryError, ConfigError)):
+        return str(exc)
+    if isinstance(exc, (ContractError, ArgumentError, MissingPackageError, ValueError, OSError)):
+        return f"{exc} (REVLIGHT_TRACEBACK=1 shows where)"
+    text = str(exc).strip().splitlines()
+    first = text[0] if text else ""
+    return (f"{type(exc).__name__}: {first} (an unexpected error: REVLIGHT_TRACEBACK=1 shows "
+            "where; please report it with that traceback)")
+
+
+def _end_progress_bars() -> None:
+    """Close the progress bars a failed task left open, so that its error line starts a line
+    of its own instead of continuing a half-drawn bar."""
+    try:
+        from tqdm import tqdm
+    except ImportError:
+        return
+    for bar in list(getattr(tqdm, "_instances", ())):
+        bar.close()
+    sys.stderr.flush()
 
 
 def _end_distributed() -> None:

@@ -329,14 +329,23 @@ class ProxyLoss:
         weights: one weight per backbone output, coarse to fine (None: the backbone's
             ``loss_weights``, set by the training module).
         beta: smooth L1's transition point (1, as in the authors' code).
+        max_disp_mask: also leave out the proxies at or beyond the network's ``max_disp``
+            (``max_disp``, set by the training module from the backbone), which a network
+            whose output stops there cannot reach (PSMNet's original training does it on
+            ground truth); false, the authors' proxy training, counts them.
     """
 
-    def __init__(self, weights: Sequence[float] | None = None, beta: float = 1.0) -> None:
+    def __init__(self, weights: Sequence[float] | None = None, beta: float = 1.0,
+                 max_disp_mask: bool = False) -> None:
         self.weights = None if weights is None else [float(w) for w in weights]
         self.beta = float(beta)
+        self.max_disp_mask = bool(max_disp_mask)
+        self.max_disp: float | None = None
 
     def __call__(self, outputs: Sequence[Tensor], target: Tensor, batch: dict | None = None) -> Tensor:
         weights = self.weights if self.weights is not None else [1.0] * len(outputs)
+        if self.max_disp_mask and self.max_disp:
+            target = torch.where(target < self.max_disp, target, torch.zeros_like(target))
         return weighted_smooth_l1(outputs, target, weights, self.beta)
 
 

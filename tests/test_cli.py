@@ -142,7 +142,10 @@ def test_a_full_disk_is_one_line_and_leaves_no_temporary_file(tmp_path):
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                             cwd=tmp_path, timeout=120)
     assert result.returncode == 1 and "Traceback" not in result.stderr, result.stderr
-    assert "error: [Errno 28] No space left on device" in result.stderr
+    (line,) = [l for l in result.stderr.splitlines() if l.startswith("error:")]
+    # the file named, which the os's message leaves out
+    assert f"error: {tmp_path / 'o' / 'proxies'}" in line and ".png: could not be written " \
+        "(No space left on device)" in line, line
     assert not list((tmp_path / "o").rglob("*.tmp"))
 
 

@@ -149,3 +149,19 @@ def test_raw_smoothness_adds_the_weighted_gradients_before_the_absolute_value():
     assert edge_aware_smoothness_raw(2 * d, image).item() == pytest.approx(4.0)
     assert edge_aware_smoothness(2 * d, image).item() == pytest.approx(
         edge_aware_smoothness(d, image).item())
+
+
+def test_the_proxy_loss_leaves_out_proxies_beyond_max_disp_only_when_asked():
+    from revlight.losses import ProxyLoss
+
+    target = torch.tensor([[[[10.0, 20.0, 60.0, 0.0]]]])
+    pred = torch.tensor([[[[11.0, 20.0, 48.0, 5.0]]]])
+    authors = ProxyLoss()
+    authors.max_disp = 48
+    # smooth L1 (beta 1) over the three valid pixels: 0.5, 0, 11.5
+    assert float(authors([pred], target)) == pytest.approx(12.0 / 3)
+    masked = ProxyLoss(max_disp_mask=True)
+    masked.max_disp = 48
+    assert float(masked([pred], target)) == pytest.approx(0.5 / 2)  # 60 px left out
+    masked.max_disp = None  # a network without a max_disp: nothing to leave out
+    assert float(masked([pred], target)) == pytest.approx(12.0 / 3)

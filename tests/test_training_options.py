@@ -375,7 +375,7 @@ def test_a_save_that_fails_keeps_the_previous_checkpoint(root, tmp_path, monkeyp
         raise OSError(28, "No space left on device")
 
     monkeypatch.setattr(os, "fsync", full_disk)
-    with pytest.raises(OSError, match="No space left"):
+    with pytest.raises(DataError, match=r"last.ckpt: could not be written \(No space left"):
         train(root, tmp_path, "trainer.max_steps=4", "task.checkpoint_every=1")
     assert last.read_bytes() == before  # intact, and nothing else left beside it
     assert sorted(p.name for p in last.parent.iterdir()) == ["last.ckpt"]
@@ -529,3 +529,28 @@ def test_the_training_bar_counts_the_runs_steps_and_resumes_at_its_step(root, tm
     # an epoch limit that ends the run first sets the total: 2 epochs of 2 steps
     train(root, tmp_path / "epochs", "trainer.max_steps=-1", "trainer.max_epochs=2")
     assert "4/4 [" in capfd.readouterr().err
+
+
+# -- proxies beyond the network's max_disp -----------------------------------------------------
+def test_proxies_beyond_the_networks_max_disp_are_warned_of_with_their_share(root, tmp_path,
+                                                                           caplog):
+    from revlight.backbones.module import StereoModule
+    from revlight.data import io
+
+    folder = root / "training" / "disp_occ_0"
+    maps = [io.read_disparity(p) for p in sorted(folder.glob("*.png"))]
+    valid = sum(int((m > 0).sum()) for m in maps)
+    share = 100.0 * sum(int((m >= 8).sum()) for m in maps) / valid
+    assert 1 < share < 99  # the scene has disparities on both sides of 8 px
+    with caplog.at_level("WARNING", logger="revlight"):
+        train(root, tmp_path / "a", "trainer.max_steps=1", "backbone.max_disp=8")
+    (line,) = [r.getMessage() for r in caplog.records if "beyond the network's" in r.getMessage()]
+    assert line.startswith(f"{share:.2f}% of the proxy pixels (in 4 maps of {folder})")
+    assert "max_disp=8, which it cannot predict: they are trained on" in line
+    caplog.clear()
+    with caplog.at_level("WARNING", logger="revlight"):
+        train(root, tmp_path / "b", "trainer.max_steps=1")  # max_disp 48: none beyond
+    assert not [r for r in caplog.records if "beyond the network's" in r.getMessage()]
+    module = StereoModule(backbone={"name": "stereodepth", "max_disp": 20},
+                          loss={"name": "proxy", "max_disp_mask": True})
+    assert module.loss_fn.max_disp == 20 and module.loss_fn.max_disp_mask

@@ -150,13 +150,14 @@ def trained_network(folder: Path) -> Path:
     Raises:
         DataError: the folder is no pipeline run's, or its run trained no stereo network.
     """
-    import json
-
     stages = folder / "stages.json"
     if not stages.is_file():
         raise DataError(folder, "is a folder without stages.json: ckpt= takes a checkpoint "
                                 "file or the folder of a pipeline run (an experiment's)")
-    stage = json.loads(stages.read_text()).get("train_stereo")
+    from revlight.data.io import read_json
+
+    recorded = read_json(stages, "a pipeline run's stages.json")
+    stage = recorded.get("train_stereo") if isinstance(recorded, dict) else None
     if stage is None:
         raise DataError(stages, "names no train_stereo stage: this run trained no stereo network")
     return Path(stage["folder"]) / "checkpoints" / "last.ckpt"

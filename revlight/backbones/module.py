@@ -78,6 +78,8 @@ class StereoModule(L.LightningModule):
         self.loss_fn = build_from_config("loss", dict(loss or {"name": "proxy"}))
         if getattr(self.loss_fn, "weights", 0) is None:
             self.loss_fn.weights = list(getattr(self.backbone, "loss_weights", None) or []) or None
+        if hasattr(self.loss_fn, "max_disp_mask"):
+            self.loss_fn.max_disp = getattr(self.backbone, "max_disp", None)
         self.proxy_source = build_from_config("proxy", dict(proxy)) if proxy else None
         from revlight.metrics import RegionMetrics
 

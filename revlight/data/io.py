@@ -14,6 +14,7 @@ import os
 import re
 import tempfile
 from pathlib import Path
+from typing import Any
 
 import cv2
 import numpy as np
@@ -49,7 +50,9 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes, fsync: bool = False
     the disk before the rename (checkpoints), so a crash cannot leave a renamed, empty file."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    # the writer's pid in the name: a cleanup removes only temporaries whose writer is gone
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.{os.getpid()}.", suffix=".tmp",
+                               dir=path.parent)
     try:
         os.chmod(tmp, 0o666 & ~_UMASK)  # mkstemp makes owner-only files; keep the usual mode
         with os.fdopen(fd, "wb") as handle:
@@ -58,6 +61,11 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes, fsync: bool = False
                 handle.flush()
                 os.fsync(handle.fileno())
         os.replace(tmp, path)
+    except OSError as exc:
+        Path(tmp).unlink(missing_ok=True)
+        # a full disk, a read-only folder: the message names the file, which os's may not
+        raise DataError(path, f"could not be written ({exc.strerror or exc}); what was there "
+                              "before is kept") from exc
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
@@ -67,6 +75,24 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes, fsync: bool = False
 def atomic_write_text(path: str | os.PathLike, text: str) -> Path:
     """Write ``text`` (UTF-8) to ``path`` atomically."""
     return atomic_write_bytes(path, text.encode("utf-8"))
+
+
+def read_json(path: str | os.PathLike, what: str = "a JSON file") -> Any:
+    """The value of a JSON file revlight wrote (atomically), or a clear error naming it.
+
+    Raises:
+        DataError: the file is missing, unreadable or not JSON (cut short by a disk full, or
+            edited by hand).
+    """
+    import json
+
+    path = Path(path)
+    _require_file(path, what)
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        raise DataError(path, f"cannot be read as {what} ({exc}): remove it or restore it "
+                              "from a copy") from None
 
 
 def _require_file(path: Path, what: str) -> None:

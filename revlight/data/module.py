@@ -47,6 +47,26 @@ def dataset_from_config(data_cfg: Any, **overrides: Any) -> Dataset:
     return dataset
 
 
+def collate(samples: list[dict[str, Any]]) -> dict[str, Any]:
+    """The default collate, after a check that the frames have one size: frames of several
+    sizes (a dataset without a training crop) cannot share a batch.
+
+    Raises:
+        ValueError: naming two frames of different sizes and the ways on.
+    """
+    from torch.utils.data import default_collate
+
+    sizes = [tuple(s["left"].shape[-2:]) for s in samples]
+    if len(set(sizes)) > 1:
+        other = next(i for i, size in enumerate(sizes) if size != sizes[0])
+        name = lambda i: samples[i]["meta"]["id"]  # noqa: E731
+        raise ValueError(f"frames {name(0)} ({sizes[0][1]}x{sizes[0][0]}) and {name(other)} "
+                         f"({sizes[other][1]}x{sizes[other][0]}) differ in size and cannot "
+                         "share a batch: set a training crop (task.crop=[H,W] or "
+                         "data.loader.crop) or a batch of one (task.batch_size=1)")
+    return default_collate(samples)
+
+
 class Augmented(Dataset):
     """A dataset whose samples pass through an augmentation."""
 
@@ -111,7 +131,7 @@ class StereoDataModule(L.LightningDataModule):
     def _loader(self, dataset: Dataset, batch_size: int, shuffle: bool) -> DataLoader:
         return DataLoader(
             dataset, batch_size=batch_size, shuffle=shuffle, num_workers=self.num_workers,
-            persistent_workers=self.num_workers > 0, drop_last=shuffle,
+            persistent_workers=self.num_workers > 0, drop_last=shuffle, collate_fn=collate,
         )
 
     def train_dataloader(self) -> DataLoader:

@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import ctypes
 import hashlib
+import logging
 import os
 import platform
 import shutil
@@ -51,6 +52,8 @@ from typing import Any
 import numpy as np
 import torch
 from torch import Tensor
+
+log = logging.getLogger("revlight")
 
 SOURCE = Path(__file__).with_name("kernels.c")
 #: No fast-math: the float results must be torch's.
@@ -125,8 +128,9 @@ def _cache_dir() -> Path:
     return Path(base) / "revlight" / "native"
 
 
-def _build(compiler: str) -> Path:
-    """The compiled library's path, compiling it (atomically) if the cache lacks it."""
+def _build(compiler: str, rebuild: bool = False) -> Path:
+    """The compiled library's path, compiling it (atomically) if the cache lacks it, or
+    again with ``rebuild`` (a cached file that does not load)."""
     source = SOURCE.read_bytes()
     errors = []
     for arch in ((NATIVE_ARCH,), ()):
@@ -135,7 +139,7 @@ def _build(compiler: str) -> Path:
             [source, " ".join(flags).encode(), compiler.encode(), _cpu_signature().encode(),
              platform.machine().encode()])).hexdigest()[:16]
         target = _cache_dir() / f"kernels-{key}.so"
-        if target.exists():
+        if target.exists() and not rebuild:
             return target
         target.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(suffix=".so", dir=target.parent)
@@ -165,7 +169,13 @@ def library() -> ctypes.CDLL | None:
             _failure = "no C compiler found ($CC, cc, gcc or clang)"
             return None
         try:
-            lib = ctypes.CDLL(str(_build(compiler)))
+            path = _build(compiler)
+            try:
+                lib = ctypes.CDLL(str(path))
+            except OSError as error:  # a cached file cut short or corrupt: built again, once
+                log.warning("the cached native kernels %s do not load (%s): compiling them "
+                            "again", path, error)
+                lib = ctypes.CDLL(str(_build(compiler, rebuild=True)))
         except (OSError, RuntimeError, subprocess.SubprocessError) as error:
             _failure = f"compiling {SOURCE.name} with {compiler} failed: {error}"
             return None

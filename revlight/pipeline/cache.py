@@ -14,7 +14,7 @@ from typing import Any
 
 from omegaconf import DictConfig, OmegaConf
 
-from revlight.data.io import atomic_write_text
+from revlight.data.io import atomic_write_text, read_json
 
 log = logging.getLogger("revlight")
 
@@ -50,7 +50,9 @@ def run_stage(run: Callable[[DictConfig], Any], scfg: DictConfig, stage: str, ke
               folder: Path, upstream: dict[str, str]) -> Any:
     """The stage's result: read from its finished folder, or computed there by ``run``."""
     marker = folder / STAGE_FILE
-    done = json.loads(marker.read_text()) if marker.is_file() else {}
+    done = read_json(marker, "a stage's record (stage.json)") if marker.is_file() else {}
+    if not isinstance(done, dict):
+        done = {}  # not a record: the stage runs again and writes its own
     if done.get("key") == key:
         log.info("pipeline: %s is done (%s), reused", stage, folder)
         return done.get("result")

@@ -16,19 +16,23 @@ from revlight.pipeline.contract import Stage, holds
 from revlight.pipeline.wiring import input_keys, stages, supervisions, wire
 from revlight.registry import registry
 from revlight.tables import markdown_table
+from revlight.tasks.claim import made_of
 from revlight.tasks.common import output_dir, write_metrics
 
 log = logging.getLogger("revlight")
 
 
 def run_task(cfg: DictConfig) -> Any:
-    """Run the registered task ``cfg.task.name`` on ``cfg`` (the process settings are the
-    running app's)."""
+    """Run the registered task ``cfg.task.name`` on ``cfg`` under its folder's claim (the
+    process settings are the running app's)."""
+    from revlight.tasks.claim import run_claimed
+
     tasks = registry("task")
     log.info("running %s", tasks.describe(cfg.task.name))
-    return tasks.get(cfg.task.name)(cfg)
+    return run_claimed(tasks.get(cfg.task.name), cfg)
 
 
+@made_of(None)  # its folder locked; each stage's folder holds its own settings
 def pipeline(cfg: Any) -> dict[str, Any] | None:
     """The task: run ``task.stages`` in order, reusing finished ones."""
     from revlight.metrics import metrics_table

@@ -2,8 +2,9 @@
 
 Reports, one line per problem and each naming its file: missing images of a pair,
 left/right size mismatches, unreadable or corrupt files, ground truth whose size differs from
-its image, and disparity PNGs whose values betray another encoding than x256 (x1, x16,
-x65536). Writes ``check_data.json`` under ``output_dir``; exits with status 1 when anything is
+its image, disparity PNGs whose values betray another encoding than x256 (x1, x16, x65536),
+and those (ground truth, LiDAR) that the frame's images fit far better at another scale
+(x128, x512: :mod:`revlight.data.scale`). Writes ``check_data.json`` under ``output_dir``; exits with status 1 when anything is
 wrong.
 """
 
@@ -19,6 +20,7 @@ import numpy as np
 from revlight.data import io
 from revlight.data.datasets.base import Frame, StereoDataset, map_size_error, pair_size_error
 from revlight.data.io import DataError
+from revlight.data.scale import scale_message, stored_scale
 from revlight.data.module import dataset_from_config
 from revlight.tasks.common import output_dir, progress
 
@@ -89,6 +91,12 @@ def check_frame(frame: Frame) -> list[DataError]:
             problem = encoding_problem(disparity, size[1])
             if problem:
                 problems.append(DataError(path, problem))
+                continue
+        if path.suffix.lower() == ".png" and mismatch is None and len(images) == 2:
+            # the scales the values alone cannot betray (x128: half the truth)
+            found = stored_scale(images["left"], images["right"], disparity)
+            if found is not None:
+                problems.append(DataError(path, scale_message(found)))
     return problems
 
 

@@ -31,6 +31,7 @@ from revlight.registry import build_from_config
 from revlight.tasks.common import output_dir, require_proxies, write_metrics
 from revlight.tasks.frames import FrameModule, predict_frames
 from revlight.tasks.folder_scoring import score_folder, viz_scale
+from revlight.tasks.claim import Made, made_of
 
 log = logging.getLogger("revlight")
 
@@ -118,6 +119,9 @@ class DistillModule(FrameModule):
         return {"id": sample_id, "done": True}
 
 
+@made_of(Made(keys=("data", "consensus", "seed", "task.right", "task.right_mirror",
+                   "task.save_variance"),
+              files=("ckpt", "proxies", "task.proxies_right")))
 def distill(cfg: Any) -> dict[str, dict[str, float]] | None:
     """The task: consensus proxies of every frame of ``data``."""
     from revlight.completion.module import load_completion

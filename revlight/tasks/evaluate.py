@@ -20,10 +20,12 @@ from revlight.data.io import DataError
 from revlight.data.module import dataset_from_config
 from revlight.tasks.common import load_model, output_dir, write_metrics
 from revlight.tasks.folder_scoring import evaluate_folder, viz_scale
+from revlight.tasks.claim import Made, made_of
 
 log = logging.getLogger("revlight")
 
 
+@made_of(Made(keys=("data", "backbone"), files=("ckpt", "predictions")))
 def evaluate(cfg: Any) -> dict[str, dict[str, float]] | None:
     """The task: evaluate ``predictions`` (a folder) on ``data`` and write the metrics."""
     from revlight.metrics import metrics_table
@@ -42,9 +44,15 @@ def evaluate(cfg: Any) -> dict[str, dict[str, float]] | None:
                                        per_image=bool(cfg.task.per_image),
                                        max_depth=float(cfg.task.max_depth),
                                        protocol=str(cfg.task.get("protocol") or "network"),
-                                       baseline=cfg.task.get("baseline"))
+                                       baseline=cfg.task.get("baseline"),
+                                       overwrite=bool(cfg.task.get("overwrite")))
     if not trainer.is_global_zero:
         return None
+    epe = (results.get("all") or {}).get("epe")
+    if epe is None or epe != epe:  # NaN: not one pixel of ground truth was valid
+        raise DataError(Path(str(cfg.data.root)), f"no frame of {dataset.name} "
+                        f"{dataset.split} ({len(dataset)} frames) has a valid ground-truth "
+                        "pixel: nothing to score (is it a split without ground truth?)")
     table = metrics_table(results)
     write_metrics(out, results, table)
     print(f"{dataset.name} {dataset.split}: {len(dataset)} frames, predictions "

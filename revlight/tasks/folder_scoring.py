@@ -58,16 +58,19 @@ class EvaluateModule(FrameModule):
         baseline: the baseline (m) of the depth metrics instead of the calibration's (None).
         sync: sum the metrics over the processes when computed (False: this process's
             frames alone, as when one process scores every frame).
+        overwrite: with a ``model``, predict every frame again, even one with a prediction.
     """
 
     def __init__(self, predictions: Path, calibrated: bool, regions: tuple[str, ...] = ("all",),
                  model: torch.nn.Module | None = None, out: Path | None = None,
                  save_viz: bool = False, per_image: bool = True, max_depth: float = 80.0,
                  sync: bool = True, viz_max_disp: float = 192.0,
-                 protocol: str = "network", baseline: float | None = None) -> None:
+                 protocol: str = "network", baseline: float | None = None,
+                 overwrite: bool = False) -> None:
         super().__init__()
         from revlight.metrics import DepthMetrics, RegionMetrics
 
+        self.overwrite, self.scale_warned = overwrite, False
         self.predictions, self.model, self.out, self.save_viz = predictions, model, out, save_viz
         self.viz_max_disp = float(viz_max_disp)
         self.protocol, self.baseline = protocol, baseline
@@ -79,13 +82,30 @@ class EvaluateModule(FrameModule):
         if model is not None:
             model.eval()
 
+    def warn_of_scale(self, batch: dict[str, Any], pred: torch.Tensor, sample_id: str) -> None:
+        """Warn, once, where a PNG prediction fits its images far better at another scale
+        (:func:`revlight.data.scale.stored_scale`): a network's output may be wrong in any
+        way, so it is scored as it is, but a folder written x512 should not pass unnoticed."""
+        from revlight.data.scale import scale_message, stored_scale
+
+        if not (self.predictions / f"{sample_id}.png").is_file():
+            return
+        image = lambda key: batch[key][0].permute(1, 2, 0).float().cpu().numpy()  # noqa: E731
+        found = stored_scale(image("left"), image("right"), pred[0, 0].float().cpu().numpy())
+        if found is not None:
+            self.scale_warned = True
+            log.warning("%s: %s (the prediction is scored as it is; the other files of %s are "
+                        "not checked again)", self.predictions / f"{sample_id}.png",
+                        scale_message(found), self.predictions)
+
     def predict_step(self, batch: dict[str, Any], batch_idx: int) -> dict[str, Any]:
         meta = batch["meta"]
         sample_id = meta["id"][0]
         gt = batch["gt"]
         gt_noc, obj = batch.get("gt_noc"), batch.get("obj")
         done = False
-        if self.model is not None and not (self.predictions / f"{sample_id}.png").is_file():
+        if self.model is not None and (self.overwrite
+                                       or not (self.predictions / f"{sample_id}.png").is_file()):
             from revlight.backbones.module import predict_pair
 
             disparity = predict_pair(self.model, batch["left"], batch["right"])
@@ -94,6 +114,8 @@ class EvaluateModule(FrameModule):
             done = True
         # measured as stored (1/256 px steps), whichever run wrote it
         pred = read_prediction(self.predictions, sample_id, gt.shape[-2:]).to(gt.device)
+        if not self.scale_warned:
+            self.warn_of_scale(batch, pred, sample_id)
         weight = float(meta["weight"][0]) if "weight" in meta else 1.0
         self.disparity.update(pred, gt, gt_noc=gt_noc, obj=obj, weight=weight)
         focal, baseline = float(meta["focal"][0]), float(meta["baseline"][0])

@@ -27,6 +27,7 @@ from revlight.data.io import DataError
 from revlight.tasks.common import load_model, output_dir
 from revlight.tasks.frames import FrameModule, predict_frames
 from revlight.tasks.folder_scoring import save_frame_viz, viz_scale
+from revlight.tasks.claim import Made, made_of
 
 log = logging.getLogger("revlight")
 
@@ -88,6 +89,8 @@ class PredictModule(FrameModule):
         return {"id": sample_id, "done": True}
 
 
+@made_of(Made(keys=("data", "backbone", "task.format"),
+              files=("ckpt", "left", "right")))
 def predict(cfg: Any) -> dict[str, Any] | None:
     """The task: predictions of ``ckpt`` for ``left``/``right`` or for ``data``."""
     out = output_dir(cfg)

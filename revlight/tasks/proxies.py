@@ -25,6 +25,7 @@ from revlight.data.module import dataset_from_config
 from revlight.registry import build_from_config
 from revlight.tasks.common import output_dir, write_metrics
 from revlight.tasks.frames import FrameModule, predict_frames
+from revlight.tasks.claim import Made, made_of
 
 log = logging.getLogger("revlight")
 
@@ -87,6 +88,7 @@ class ProxiesModule(FrameModule):
         return {"id": sample_id, "done": done, "empty": not bool((proxy > 0).any())}
 
 
+@made_of(Made(keys=("data", "proxy", "task.right")))
 def proxies(cfg: Any) -> dict[str, dict[str, float]] | None:
     """The task: proxies of ``proxy`` (by default the ``matcher`` + ``filter``) over ``data``."""
     from revlight.metrics import TABLE1_COLUMNS, metrics_table, with_protocol

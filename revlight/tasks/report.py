@@ -35,6 +35,15 @@ from revlight.data import io
 from revlight.data.io import DataError, atomic_write_text
 from revlight.tables import markdown_table
 
+
+def _load_yaml(path: Path) -> Any:
+    """A job's Hydra record (``.hydra/*.yaml``), or one line naming the file."""
+    try:
+        return OmegaConf.load(path)
+    except Exception as exc:  # yaml's errors (a tag it cannot construct, bad syntax) and OmegaConf's
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise DataError(path, f"cannot be read as a job's Hydra record ({first})") from None
+
 #: The metrics the table shows per region (report.json keeps them all).
 SHOWN = ("d1", "epe", "density")
 
@@ -54,14 +63,12 @@ def read_jobs(sweep_dir: Path) -> list[dict[str, Any]]:
     for overrides_file in sorted(sweep_dir.glob("*/.hydra/overrides.yaml")):
         folder = overrides_file.parent.parent
         overrides: dict[str, str] = {}
-        for item in OmegaConf.load(overrides_file):
+        for item in _load_yaml(overrides_file):
             key, _, value = str(item).partition("=")
             overrides[key.lstrip("+~")] = value
         metrics_file = folder / "metrics.json"
-        try:
-            metrics = json.loads(metrics_file.read_text()) if metrics_file.is_file() else None
-        except json.JSONDecodeError as exc:
-            raise DataError(metrics_file, f"is not valid JSON: {exc}") from exc
+        metrics = io.read_json(metrics_file, "a job's metrics.json") \
+            if metrics_file.is_file() else None
         jobs.append({"job": folder.name, "overrides": overrides, "metrics": metrics})
     if not jobs:
         raise DataError(sweep_dir, "holds no job folders with .hydra/overrides.yaml: is it the "
@@ -259,7 +266,8 @@ def job_map(folder: Path, frame: str) -> Path | None:
     roots = [folder]
     stages = folder / "stages.json"
     if stages.is_file():
-        roots += [Path(stage["folder"]) for stage in json.loads(stages.read_text()).values()
+        recorded = io.read_json(stages, "a pipeline run's stages.json")
+        roots += [Path(stage["folder"]) for stage in (recorded or {}).values()
                   if isinstance(stage, dict) and stage.get("folder")][::-1]  # latest first
     for kind in MAP_FOLDERS:
         for root in roots:
@@ -289,7 +297,7 @@ def sweep_sheet(jobs: list[dict[str, Any]], keys: list[str], sweep_dir: Path, fr
             continue
         name = job_label(job, keys) or f"job {job['job']}"
         maps[f"{job['job']}: {name}"] = io.read_disparity(path)
-        config = config or OmegaConf.load(sweep_dir / job["job"] / ".hydra" / "config.yaml")
+        config = config or _load_yaml(sweep_dir / job["job"] / ".hydra" / "config.yaml")
     if not maps:
         raise DataError(sweep_dir, f"no job holds a map of frame {frame!r} (looked for "
                                    f"{', '.join(f'{k}/{frame}.png' for k in MAP_FOLDERS)})")

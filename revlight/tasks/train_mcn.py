@@ -29,6 +29,7 @@ from revlight.data.module import StereoDataModule, dataset_from_config
 from revlight.tasks.common import container, output_dir, require_proxies
 from revlight.tasks.trainers import (build_trainer, finish_training, load_initial_weights,
                                      resume_checkpoint)
+from revlight.tasks.claim import TRAIN_RUN_KEYS, TRAINER_KEYS, Made, made_of
 
 log = logging.getLogger("revlight")
 
@@ -43,6 +44,10 @@ def _check_crop(crop: Any, multiple: int) -> None:
 VIEWS = {"authors": "right_view", "mirror": "mono", "none": "none"}
 
 
+@made_of(Made(keys=("data", "completion", "task", "seed", "optimizer", "scheduler",
+                   *TRAINER_KEYS),
+              files=("proxies", "task.proxies_right", "init_ckpt"), ignore=TRAIN_RUN_KEYS,
+              fresh="task.resume=false"))
 def train_mcn(cfg: Any) -> dict[str, Any]:
     """The task: fit the ``completion`` network on ``proxies`` over ``data``."""
     import lightning as L
@@ -103,5 +108,5 @@ def train_mcn(cfg: Any) -> dict[str, Any]:
     trainer = build_trainer(cfg, out, checkpoint_every=int(t.checkpoint_every),
                             validates=bool(val), limit_val_batches=1.0 if val else 0)
     trainer.fit(module, train_dataloaders=data.train_dataloader(), val_dataloaders=val,
-                ckpt_path=resume_checkpoint(out, bool(t.resume), cfg.get("ckpt_path")))
+                ckpt_path=resume_checkpoint(out, bool(t.resume), cfg.get("ckpt_path"), module))
     return finish_training(trainer, out, f"MCN trained on {len(data.train_set)} frames")

@@ -24,10 +24,43 @@ from revlight.data.module import StereoDataModule
 from revlight.tasks.common import container, output_dir
 from revlight.tasks.trainers import (build_trainer, finish_training, load_initial_weights,
                                      resume_checkpoint)
+from revlight.tasks.claim import TRAIN_RUN_KEYS, TRAINER_KEYS, Made, made_of
 
 log = logging.getLogger("revlight")
 
 
+def share_beyond(folder: Path, max_disp: float, files: int = 16) -> tuple[float, int]:
+    """The share (%) of the valid proxy pixels at or beyond ``max_disp`` in up to ``files``
+    of ``folder``'s maps, spread over it, and how many maps were read."""
+    from revlight.data import io
+
+    paths = sorted(folder.glob("*.png"))
+    chosen = paths[::max(1, len(paths) // files)][:files]
+    valid = beyond = 0
+    for path in chosen:
+        values = io.read_disparity(path)
+        valid += int((values > 0).sum())
+        beyond += int((values >= max_disp).sum())
+    return (100.0 * beyond / valid if valid else 0.0), len(chosen)
+
+
+def warn_beyond_max_disp(folder: Path, max_disp: float | None, masked: bool) -> None:
+    """Warn where proxies reach the network's ``max_disp``, which its output cannot."""
+    if not max_disp:
+        return
+    share, read = share_beyond(folder, float(max_disp))
+    if share > 0:
+        log.warning("%.2f%% of the proxy pixels (in %d maps of %s) are at or beyond the "
+                    "network's max_disp=%g, which it cannot predict: %s", share, read, folder,
+                    max_disp, "left out (loss.max_disp_mask=true)" if masked else
+                    "they are trained on (the authors' loss); loss.max_disp_mask=true leaves "
+                    "them out")
+
+
+@made_of(Made(keys=("data", "backbone", "loss", "proxy", "task", "seed", "optimizer",
+                   "scheduler", *TRAINER_KEYS),
+              files=("proxies", "task.proxies_right", "init_ckpt"), ignore=TRAIN_RUN_KEYS,
+              fresh="task.resume=false"))
 def train_stereo(cfg: Any) -> dict[str, Any]:
     """The task: fit ``backbone`` on ``data`` with ``loss`` and the proxies."""
     import lightning as L
@@ -52,6 +85,9 @@ def train_stereo(cfg: Any) -> dict[str, Any]:
                           scheduler=container(cfg.get("scheduler")))
     load_initial_weights(module.backbone, cfg.get("init_ckpt"), "backbone", cfg.backbone.name,
                          "backbone.")
+    if proxies is not None:
+        warn_beyond_max_disp(Path(proxies), getattr(module.backbone, "max_disp", None),
+                             bool(loss.get("max_disp_mask")))
     val_split = t.val_split if t.val_split is not None else cfg.data.get("val_split")
     data_cfg = cfg.data.copy()
     OmegaConf.set_struct(data_cfg, False)
@@ -67,7 +103,7 @@ def train_stereo(cfg: Any) -> dict[str, Any]:
                             validates=val_split is not None,
                             limit_val_batches=t.val_frames if val_split is not None else 0)
     trainer.fit(module, datamodule=data,
-                ckpt_path=resume_checkpoint(out, bool(t.resume), cfg.get("ckpt_path")))
+                ckpt_path=resume_checkpoint(out, bool(t.resume), cfg.get("ckpt_path"), module))
     supervision = (f"proxies {proxies}" if proxies else f"proxy={source['name']}" if source
                    else f"loss={loss['name']}")
     return finish_training(trainer, out, f"{cfg.backbone.name} trained on {len(data.train_set)} "

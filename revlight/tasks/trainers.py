@@ -109,6 +109,9 @@ def build_trainer(cfg: Any, out: Path, checkpoint_every: int | None = None,
     for i, spec in enumerate(extra):
         callbacks.append(callback_from_spec(spec, f"trainer.callbacks[{i}]",
                                             "; or use +callbacks.extra.NAME={_target_: ...}"))
+    from revlight import stopping
+
+    callbacks.append(stopping.step_end_check())  # SIGTERM / SIGINT: end at the step's end
     params.setdefault("enable_checkpointing", checkpoint_every is not None)
     params.setdefault("enable_model_summary", False)
     from lightning.pytorch.plugins.io import CheckpointIO
@@ -120,23 +123,48 @@ def build_trainer(cfg: Any, out: Path, checkpoint_every: int | None = None,
                      plugins=plugins, **params)
 
 
+def _writer_alive(name: str) -> bool:
+    """Whether the writer of a temporary file (``.<name>.<pid>.<random>.tmp``, see
+    :func:`revlight.data.io.atomic_write_bytes`) still runs on this machine."""
+    import os
+
+    parts = name.split(".")
+    pid = next((int(p) for p in reversed(parts[:-2]) if p.isdigit()), None)
+    if pid is None or pid == os.getpid():
+        return False  # no pid (an older revlight's), or this process's own: none in flight
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True  # another user's live process
+    return True
+
+
 def remove_stale_temporaries(out: Path) -> None:
     """Remove the temporary files a killed checkpoint save left in ``out/checkpoints``
-    (``.<name>.<random>.tmp``; a kill between write and rename cannot clean them up itself)."""
+    (a kill between write and rename cannot clean them up itself); a file whose writer still
+    runs is left to it."""
     for stale in (out / CHECKPOINTS).glob(".*.tmp"):
+        if _writer_alive(stale.name):
+            log.info("leaving %s: its writer still runs", stale)
+            continue
         log.info("removing %s, left by an interrupted checkpoint save", stale)
         stale.unlink(missing_ok=True)
 
 
-def resume_checkpoint(out: Path, resume: bool = True, ckpt_path: str | None = None) -> str | None:
+def resume_checkpoint(out: Path, resume: bool = True, ckpt_path: str | None = None,
+                      module: Any = None) -> str | None:
     """The checkpoint a training resumes from, or None for a fresh start.
 
     ``out/checkpoints/last.ckpt`` when it exists and ``resume`` is on (so a rerun of a
     training started from ``ckpt_path`` goes on from its own progress); else ``ckpt_path``
-    (any checkpoint: a training resumed from another run's state); else None.
+    (any checkpoint: a training resumed from another run's state, checked to fit ``module``
+    where it is given); else None.
 
     Raises:
-        DataError: ``ckpt_path`` is given but is not a file.
+        DataError: ``ckpt_path`` is given but is not a file, or its weights do not fit
+            ``module`` (another network's training).
     """
     remove_stale_temporaries(out)
     last = out / CHECKPOINTS / "last.ckpt"
@@ -149,9 +177,38 @@ def resume_checkpoint(out: Path, resume: bool = True, ckpt_path: str | None = No
         if not Path(ckpt_path).is_file():
             raise DataError(Path(ckpt_path), "no such checkpoint file (ckpt_path= resumes a "
                                              "training from it)")
+        if module is not None:
+            check_fits(Path(ckpt_path), module)
         log.info("resuming from %s", ckpt_path)
         return str(ckpt_path)
     return None
+
+
+def check_fits(path: Path, module: Any) -> None:
+    """Stop where the checkpoint at ``path`` holds weights of another network than
+    ``module``'s (names or shapes), before Lightning fails deep inside its loading.
+
+    Raises:
+        DataError: naming the file, how many weights differ and one of them.
+    """
+    from revlight.data.io import DataError
+
+    state = (read_checkpoint(path) or {}).get("state_dict")
+    if not isinstance(state, dict):
+        raise DataError(path, "holds no state_dict: not a training checkpoint (ckpt_path= "
+                              "resumes a training; init_ckpt= starts from released weights)")
+    mine = module.state_dict()
+    missing = [k for k in mine if k not in state]
+    unexpected = [k for k in state if k not in mine]
+    reshaped = [k for k in mine if k in state and tuple(state[k].shape) != tuple(mine[k].shape)]
+    if missing or unexpected or reshaped:
+        example = (f"{reshaped[0]} is {tuple(state[reshaped[0]].shape)} there, "
+                   f"{tuple(mine[reshaped[0]].shape)} here" if reshaped else
+                   f"{(missing or unexpected)[0]} is {'missing there' if missing else 'extra'}")
+        raise DataError(path, f"is the training of another network: {len(missing)} weights "
+                              f"missing, {len(unexpected)} extra, {len(reshaped)} of another "
+                              f"shape ({example}); ckpt_path= resumes the same network's "
+                              "training, init_ckpt= starts from weights")
 
 
 def load_initial_weights(model: Any, path: str | None, kind: str, name: str,

@@ -132,6 +132,8 @@ def test_reads_the_original_format(tmp_path):
     (f"{D1}/image_02/0000000005 {D1}/image_03/0000000005", "cannot read"),
     (f"{D1} 1-", "bad frame ranges"),
     (f"{D1} 3-1", "runs backwards"),
+    (f"{D1} 0-3000000", "over 100,000 frames, far more than a drive holds"),  # not 620 MB
+    (f"{D1} 0-60000,70000-130000", "range '70000-130000' makes the line list over"),
     (f"{D1} 1,,2", "bad frame ranges"),
     (f"{D1} 1 2", "expected 2 columns, found 3"),
     ("2011_09_26/2011_09_28_drive_0001_sync 1", "cannot read"),

@@ -521,3 +521,24 @@ def test_correlation_backward_reads_a_channels_last_gradient_as_a_channels_first
     wider[:, 2:11] = grad
     got = native.correlation_backward(left, right, wider[:, 2:11], 4)
     assert all(torch.equal(a, b) for a, b in zip(got, expected))
+
+
+def test_a_corrupt_cached_library_is_compiled_again_once(tmp_path):
+    import os
+    import subprocess
+    import sys
+
+    skip_without_native()
+    code = ("from revlight import native\nassert native.library() is not None, native.failure()\n"
+            "print('loaded')\n")
+    env = {**os.environ, "REVLIGHT_NATIVE_CACHE": str(tmp_path)}
+    first = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env,
+                           timeout=600)
+    assert first.returncode == 0 and "loaded" in first.stdout, first.stderr
+    (built,) = tmp_path.glob("kernels-*.so")
+    built.write_bytes(b"not a shared library")  # cut short, or a disk that lost it
+    again = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                           env=env, timeout=600)
+    assert again.returncode == 0 and "loaded" in again.stdout, again.stderr
+    assert "do not load" in again.stderr and "compiling them again" in again.stderr
+    assert built.read_bytes() != b"not a shared library"  # replaced by one that loads

@@ -220,3 +220,12 @@ def test_the_depth_metrics_baseline_is_the_evaluations_where_it_sets_one(tmp_pat
     assert doubled["d1"] == calibrated["d1"]  # disparities are what they are
     kitti = revlight.compose(["task=evaluate", "data=kitti2015"])
     assert kitti.task.baseline == 0.54 and revlight.compose(["task=evaluate"]).task.baseline is None
+
+
+def test_ground_truth_without_a_valid_pixel_stops_with_one_line(tmp_path):
+    dataset_with_predictions(tmp_path)
+    for path in (tmp_path / "gt").glob("*.png"):
+        io.write_disparity(path, np.zeros((H, W), np.float32))
+    with pytest.raises(DataError, match=r"has a valid ground-truth pixel: nothing to score"):
+        run_evaluate(tmp_path)
+    assert not (tmp_path / "out" / "metrics.json").exists()

@@ -160,6 +160,7 @@ class StereoDataset(Dataset):
         self.proxies = Path(proxies) if proxies else None
         self.proxies_right = Path(proxies_right) if proxies_right else None
         self.limit = int(limit) if limit else None  # a layout may list only these
+        self._scale_checked: set[Path] = set()  # the maps (and proxy folders) checked
         self.prepare()
         if not self.root.is_dir():
             raise DataError(self.root, f"{self.name} dataset folder not found (set data.root)")
@@ -237,6 +238,33 @@ class StereoDataset(Dataset):
                                       "such file")
         return values
 
+    def check_scale(self, path: Path, values: np.ndarray, left: np.ndarray, right: np.ndarray,
+                    kind: str) -> None:
+        """Check a PNG map's stored scale against its frame's images, once per file
+        (:func:`revlight.data.scale.stored_scale`). Ground truth and LiDAR are measurements:
+        another scale stops the task. Proxies are a method's output, which may be wrong in
+        any way: another scale is a warning, once per folder. Right-view maps are not
+        checked (they match the other way)."""
+        if path.suffix.lower() != ".png" or path in self._scale_checked:
+            return
+        if kind == "proxies" and path.parent in self._scale_checked:
+            return
+        self._scale_checked.add(path)
+        if path.parent == self.proxies_right:
+            return
+        from revlight.data.scale import scale_message, stored_scale
+
+        found = stored_scale(left, right, values)
+        if found is None:
+            return
+        if kind == "proxies":
+            self._scale_checked.add(path.parent)
+            log.warning("%s: %s (proxies; the other files of %s are not checked again)", path,
+                        scale_message(found), path.parent)
+            return
+        raise DataError(path, f"{kind}: {scale_message(found)}; task=check_data "
+                              f"data={self.name} lists every such file")
+
     def __getitem__(self, index: int) -> Sample:
         frame = self.frames[index]
         left, right = self.read_pair(frame)
@@ -247,6 +275,8 @@ class StereoDataset(Dataset):
         fields = self.fields
         if "gt" in fields:
             gt = self._map(frame.gt, size) if frame.gt is not None else empty
+            if frame.gt is not None:
+                self.check_scale(frame.gt, gt, left, right, "ground truth")
             sample["gt"] = _tensor(gt)
             if frame.gt_noc is not None:
                 sample["gt_noc"] = _tensor(self._map(frame.gt_noc, size))
@@ -259,7 +289,9 @@ class StereoDataset(Dataset):
             obj = self._map(frame.obj, size, _read_mask) if frame.obj is not None else empty
             sample["obj"] = _tensor(obj > 0)
         if frame.lidar is not None:
-            sample["lidar"] = _tensor(self._map(frame.lidar, size))
+            lidar = self._map(frame.lidar, size)
+            self.check_scale(frame.lidar, lidar, left, right, "LiDAR")
+            sample["lidar"] = _tensor(lidar)
         elif frame.velodyne is not None:
             sample["lidar"] = _tensor(self.project_velodyne(frame, size))
         elif fields & {"lidar", "velodyne"}:
@@ -269,7 +301,9 @@ class StereoDataset(Dataset):
                 path = folder / f"{frame.id}.png"
                 if not path.is_file():
                     raise DataError(path, f"no proxy for frame '{frame.id}' in {folder}")
-                sample[key] = _tensor(self._map(path, size, proxy=True))
+                proxy = self._map(path, size, proxy=True)
+                self.check_scale(path, proxy, left, right, "proxies")
+                sample[key] = _tensor(proxy)
         sample["meta"] = {
             "id": frame.id, "dataset": self.name, "split": self.split,
             "focal": float(focal), "baseline": float(baseline),

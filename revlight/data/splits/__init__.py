@@ -70,6 +70,11 @@ def _resolve(name_or_path: str | os.PathLike) -> Path:
     raise DataError(path, f"{problem} (expected a split file)")
 
 
+#: The most frames one line may list: far above what a drive holds (KITTI raw's longest,
+#: 2011_10_03_drive_0027, has 4,544), so that a typo (0-3000000) is an error, not gigabytes.
+MOST_FRAMES_A_LINE = 100_000
+
+
 def _parse_ranges(text: str) -> list[int] | str:
     """The indices of ``a-b,c`` ranges, or a problem (str)."""
     indices: list[int] = []
@@ -78,6 +83,9 @@ def _parse_ranges(text: str) -> list[int] | str:
         a, b = int(first), int(last or first)
         if b < a:
             return f"range '{part}' runs backwards ({a} > {b})"
+        if len(indices) + b - a + 1 > MOST_FRAMES_A_LINE:
+            return (f"range '{part}' makes the line list over {MOST_FRAMES_A_LINE:,} frames, "
+                    "far more than a drive holds (KITTI raw's longest has 4,544): a typo?")
         indices.extend(range(a, b + 1))
     return indices
 
