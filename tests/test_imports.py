@@ -55,6 +55,7 @@ LAYERS: dict[str, dict[str, float]] = {
     "tasks": {
         "revlight.tasks": 2.0,  # the package and its helpers: common, frames, trainers, folder_scoring
         "revlight.tasks.common": 2.0,
+        "revlight.tasks.claim": 2.05,  # an output folder's lock and settings record
         "revlight.tasks.trainers": 2.1,
         "revlight.tasks.frames": 2.2,
         "revlight.tasks.folder_scoring": 2.3,

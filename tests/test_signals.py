@@ -87,3 +87,21 @@ def test_a_training_stops_at_the_end_of_its_step_with_one_line(tmp_path, signum,
     assert err.count("error:") == 1 and f"error: stopped by {name} at the end of" in err, err
     assert "Traceback" not in err
     assert (out / "checkpoints" / "last.ckpt").is_file()
+
+
+def test_a_pipeline_stops_in_its_running_stage_and_marks_it_not_done(tmp_path):
+    data = [f"data.root={tmp_path / 'data'}", "debug=tiny", "data.n_train=80", "data.limit=80"]
+    made = subprocess.run([sys.executable, "-m", "revlight", "task=synth", *data,
+                           f"hydra.run.dir={tmp_path / 'run'}"], capture_output=True,
+                          text=True, cwd=tmp_path, timeout=300)
+    assert made.returncode == 0, made.stderr
+    out = tmp_path / "pipe"
+    args = ["task=pipeline", "task.stages=[proxies,train_mcn]", *data, f"output_dir={out}"]
+    written = lambda: len(list(out.glob("proxies-*/proxies/*.png")))  # noqa: E731
+    status, err = terminate_when(start(tmp_path, *args), lambda: written() >= 1)
+    assert status == 143, err
+    assert err.count("error:") == 1 and "error: stopped by SIGTERM after" in err, err
+    (stage,) = out.glob("proxies-*")
+    assert not (stage / "stage.json").exists()  # the stage is not marked done
+    assert not list(out.glob("train_mcn-*"))  # and the next one never started
+    assert 1 <= written() < 80

@@ -15,6 +15,7 @@ from typing import Any
 from omegaconf import DictConfig, OmegaConf
 
 from revlight.data.io import atomic_write_text, read_json
+from revlight.tasks.common import rank
 
 log = logging.getLogger("revlight")
 
@@ -50,7 +51,7 @@ def run_stage(run: Callable[[DictConfig], Any], scfg: DictConfig, stage: str, ke
               folder: Path, upstream: dict[str, str]) -> Any:
     """The stage's result: read from its finished folder, or computed there by ``run``."""
     marker = folder / STAGE_FILE
-    done = read_json(marker, "a stage's record (stage.json)") if marker.is_file() else {}
+    done = read_json(marker, "a stage's record") if marker.is_file() else {}
     if not isinstance(done, dict):
         done = {}  # not a record: the stage runs again and writes its own
     if done.get("key") == key:
@@ -68,14 +69,6 @@ def run_stage(run: Callable[[DictConfig], Any], scfg: DictConfig, stage: str, ke
          "config": OmegaConf.to_container(scfg, resolve=True), "result": result},
         indent=2, sort_keys=True, default=str) + "\n")
     return result
-
-
-def rank() -> int:
-    """This process's rank under ``trainer=ddp`` (0 alone): Lightning's, read from the
-    launcher's environment (the ranks it starts, SLURM's tasks)."""
-    from lightning.fabric.utilities.rank_zero import rank_zero_only
-
-    return int(getattr(rank_zero_only, "rank", 0) or 0)
 
 
 @contextlib.contextmanager

@@ -11,13 +11,13 @@ from omegaconf import DictConfig, OmegaConf
 
 from revlight import stopping
 from revlight.data.io import atomic_write_text
-from revlight.pipeline.cache import locked, rank, run_stage, stage_key
+from revlight.pipeline.cache import locked, run_stage, stage_key
 from revlight.pipeline.contract import Stage, holds
 from revlight.pipeline.wiring import input_keys, stages, supervisions, wire
 from revlight.registry import registry
 from revlight.tables import markdown_table
 from revlight.tasks.claim import made_of
-from revlight.tasks.common import output_dir, write_metrics
+from revlight.tasks.common import output_dir, rank, write_metrics
 
 log = logging.getLogger("revlight")
 

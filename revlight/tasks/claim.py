@@ -209,9 +209,10 @@ def locked_folder(out: Path, task: str) -> Iterator[None]:
         lock.release()
 
 
-def check_settings(out: Path, task: str, cfg: Any, made: Made) -> Callable[[], None]:
+def check_settings(out: Path, task: str, cfg: Any, made: Made) -> tuple[Callable[[], None], bool]:
     """Compare ``cfg``'s settings with the record of ``task``'s files in ``out`` and record
-    them; returns what to call once the task has ended well (it clears a pending fresh start).
+    them; returns what to call once the task has ended well (it clears a pending fresh start)
+    and whether the record is new.
 
     Raises:
         DataError: the folder holds ``task``'s files of other settings (the keys that differ
@@ -242,7 +243,7 @@ def check_settings(out: Path, task: str, cfg: Any, made: Made) -> Callable[[], N
             atomic_write_text(record_path, json.dumps(record | {"pending": False}, indent=2,
                                                       sort_keys=True) + "\n")
 
-    return ended
+    return ended, old is None
 
 
 def run_claimed(task: Callable[[Any], Any], cfg: Any) -> Any:
@@ -250,18 +251,36 @@ def run_claimed(task: Callable[[Any], Any], cfg: Any) -> Any:
     (:func:`made_of`): only rank 0 of a multi-process job claims."""
     if not getattr(task, "claims_output", False) or cfg.get("output_dir") is None:
         return task(cfg)
-    from revlight.pipeline.cache import rank
+    from revlight.tasks.common import output_dir, rank
 
     if rank() != 0:
         return task(cfg)
-    from revlight.tasks.common import output_dir
 
     out = output_dir(cfg)
     name = str(cfg.task.name)
     with locked_folder(out, name):
         made = getattr(task, "made_of", None)
-        ended = check_settings(out, name, cfg, made) if made is not None else None
-        result = task(cfg)
-        if ended is not None:
-            ended()
+        if made is None:
+            return task(cfg)
+        before = _contents(out)
+        ended, new = check_settings(out, name, cfg, made)
+        try:
+            result = task(cfg)
+        except BaseException:
+            if new and _contents(out) == before:
+                # it failed before writing anything (a mistyped key, a missing file): the
+                # settings it was given made nothing, and the corrected command starts afresh
+                (out / CLAIM_DIR / f"{name}.json").unlink(missing_ok=True)
+            raise
+        ended()
         return result
+
+
+def _contents(out: Path) -> set[str]:
+    """The files under ``out`` (beside the claim's and Hydra's records and the log)."""
+    skipped = {CLAIM_DIR, ".hydra"}
+    found = set()
+    for folder, dirs, files in os.walk(out):
+        dirs[:] = [d for d in dirs if d not in skipped]
+        found.update(os.path.join(folder, f) for f in files if f != "revlight.log")
+    return found

@@ -72,3 +72,11 @@ def load_model(cfg: Any) -> Any:
         raise DataError(Path("."), "this task needs ckpt=PATH (a train_stereo checkpoint or "
                                    "released weights with backbone=NAME)")
     return load_network(cfg.ckpt, container(cfg.get("backbone")))
+
+
+def rank() -> int:
+    """This process's rank under ``trainer=ddp`` (0 alone): Lightning's, read from the
+    launcher's environment (the ranks it starts, SLURM's tasks)."""
+    from lightning.fabric.utilities.rank_zero import rank_zero_only
+
+    return int(getattr(rank_zero_only, "rank", 0) or 0)

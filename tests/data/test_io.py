@@ -538,7 +538,8 @@ def test_failed_rename_cleans_up_and_keeps_the_target(tmp_path, monkeypatch):
         raise OSError("disk full")
 
     monkeypatch.setattr(os, "replace", broken_replace)
-    with pytest.raises(OSError, match="disk full"):
+    with pytest.raises(io.DataError, match=r"d.pfm: could not be written \(disk full\); what "
+                                           r"was there before is kept"):
         io.write_pfm(target, np.zeros((4, 4)))
     assert target.read_bytes() == before
     assert _leftovers(tmp_path) == []

@@ -169,3 +169,14 @@ def test_a_corrupt_record_is_named(root, tmp_path):
     (out / ".revlight" / "proxies.json").write_text("{not json")
     with pytest.raises(DataError, match=r"proxies.json: cannot be read as revlight's record"):
         proxies(root, out)
+
+
+def test_a_run_that_failed_before_writing_anything_records_nothing(root, tmp_path):
+    from revlight.registry import ArgumentError
+
+    out = tmp_path / "p"
+    with pytest.raises(ArgumentError, match="limitt"):
+        proxies(root, out, "+data.limitt=1")  # a mistyped key: nothing computed
+    assert not (out / ".revlight" / "proxies.json").exists()
+    proxies(root, out)  # the corrected command is not "other settings"
+    assert json.loads((out / ".revlight" / "proxies.json").read_text())["key"]

@@ -11,6 +11,7 @@ import pytest
 
 import revlight
 from revlight.app import run
+from revlight.data.io import DataError
 
 EXPERIMENTS = sorted(p.stem for p in (Path(__file__).resolve().parents[2] / "conf" / "experiment").glob("*.yaml"))
 
@@ -145,6 +146,11 @@ def test_an_interrupted_pipeline_resumes(tmp_path, monkeypatch):
     assert Path(result["stages"]["distill"]) == distill_dir
     assert len(list((distill_dir / "consensus").glob("*.png"))) == 2
     assert {p: os.stat(p).st_mtime_ns for p in stamps} == stamps  # nothing redone or lost
+    # a stage record cut short (a full disk, an editor) is named, not a bare JSON error
+    (done["proxies"] / "stage.json").write_text('{"key": ')
+    with pytest.raises(DataError, match=r"proxies-\w+/stage.json: cannot be read as a stage's "
+                                        r"record \(Expecting value"):
+        run(revlight.compose(base))
 
 
 def test_cross_dataset_experiments_evaluate_on_their_test_data():

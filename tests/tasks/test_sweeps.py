@@ -84,6 +84,18 @@ def test_report_errors(tmp_path):
         run(revlight.compose(["task=report", f"sweep_dir={tmp_path}", f"output_dir={tmp_path}"]))
     with pytest.raises(DataError, match="needs sweep_dir=DIR"):
         run(revlight.compose(["task=report", f"output_dir={tmp_path}"]))
+    job = tmp_path / "sweep" / "0"
+    (job / ".hydra").mkdir(parents=True)
+    (job / ".hydra" / "overrides.yaml").write_text("- !!python/object:os.system ls\n")
+    with pytest.raises(DataError, match=r"0/.hydra/overrides.yaml: cannot be read as a job's "
+                                        r"Hydra record"):  # a YAML tag: one line, nothing run
+        run(revlight.compose(["task=report", f"sweep_dir={tmp_path / 'sweep'}",
+                              f"output_dir={tmp_path / 'r'}"]))
+    (job / ".hydra" / "overrides.yaml").write_text("- matcher=bm\n")
+    (job / "metrics.json").write_text("{")
+    with pytest.raises(DataError, match=r"0/metrics.json: cannot be read as a job's metrics"):
+        run(revlight.compose(["task=report", f"sweep_dir={tmp_path / 'sweep'}",
+                              f"output_dir={tmp_path / 'r'}"]))
 
 
 def test_report_of_jobs_without_metrics_and_categorical_values(tmp_path):
