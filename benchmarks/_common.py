@@ -472,7 +472,7 @@ def mcn_step(size: dict, channels_last: bool, compiled: bool = False,
 
 
 #: The backbones ``backbones.py`` and ``device.py`` time.
-BACKBONES = ("stereodepth", "iresnet", "gwcnet", "psmnet")
+BACKBONES = ("stereodepth", "iresnet", "gwcnet", "psmnet", "raftstereo")
 
 
 def measure_backbone(name: str, mode: str, device: str, size: tuple[int, int], batch: int,

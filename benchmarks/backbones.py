@@ -12,7 +12,7 @@ Each is run once to warm up, then timed (the mean of ``--repeats`` runs). Memory
 of the process's peak resident set (``ru_maxrss``) over its value once the network is built
 and the inputs made, or of ``torch.cuda.max_memory_allocated`` on CUDA.
 
-    python benchmarks/backbones.py                                  # all four, on the CPU
+    python benchmarks/backbones.py                                  # all five, on the CPU
     python benchmarks/backbones.py --backbones stereodepth iresnet --device cuda
 """
 
@@ -24,7 +24,7 @@ from _common import (BACKBONES, answer_child, apply_smoke, benchmark_parser, mar
                      measure_backbone, run_children)
 
 def main(argv: list[str] | None = None) -> None:
-    parser = benchmark_parser(__doc__, "all four backbones, eval at 64 x 128, train at 64 x 64, "
+    parser = benchmark_parser(__doc__, "every backbone, eval at 64 x 128, train at 64 x 64, "
                                        "max disparity 16, in one child process", children=True)
     parser.add_argument("--backbones", nargs="+", default=list(BACKBONES), choices=BACKBONES)
     parser.add_argument("--device", default="cpu", help="cpu, cuda, cuda:1, ...")

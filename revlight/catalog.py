@@ -26,6 +26,7 @@ BUILTINS: dict[str, dict[str, str]] = {
         "gwcnet": "revlight.backbones.gwcnet:GwcNet",
         "iresnet": "revlight.backbones.iresnet:IResNet",
         "psmnet": "revlight.backbones.psmnet:PSMNet",
+        "raftstereo": "revlight.backbones.raftstereo:RAFTStereo",
         "stereodepth": "revlight.backbones.stereodepth:Stereodepth",
     },
     "completion": {
@@ -59,6 +60,7 @@ BUILTINS: dict[str, dict[str, str]] = {
     "loss": {
         "photo": "revlight.losses:PhotoLoss",
         "proxy": "revlight.losses:ProxyLoss",
+        "sequence": "revlight.losses:SequenceLoss",
     },
     "matcher": {
         "bm": "revlight.matching.bm:BlockMatcher",

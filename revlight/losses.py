@@ -25,7 +25,7 @@ CONTRACT = Contract(
     "a callable",
 )
 
-__all__ = ["PhotoLoss", "ProxyLoss", "berhu", "edge_aware_smoothness", "edge_aware_smoothness_raw",
+__all__ = ["PhotoLoss", "ProxyLoss", "SequenceLoss", "berhu", "edge_aware_smoothness", "edge_aware_smoothness_raw",
            "photometric", "reconstruction_error", "ssim", "sample_along_rows", "weighted_smooth_l1"]
 
 
@@ -347,6 +347,36 @@ class ProxyLoss:
         if self.max_disp_mask and self.max_disp:
             target = torch.where(target < self.max_disp, target, torch.zeros_like(target))
         return weighted_smooth_l1(outputs, target, weights, self.beta)
+
+
+class SequenceLoss(ProxyLoss):
+    """``loss=sequence``: RAFT-Stereo's sequence loss (the official ``train_stereo.py``) on
+    valid proxy pixels: ``sum_i w_i * mean |d_i - proxy|`` over the updates, first to last,
+    ``w_i`` the backbone's ``loss_weights`` (RAFT-Stereo's: gamma 0.9 adjusted to the count,
+    the last update 1; :func:`revlight.backbones.raftstereo.sequence_weights`); a proxy pixel
+    counts where it is valid and under ``max_value`` (the official 700 px).
+
+    Args:
+        weights: one weight per output (None: the backbone's ``loss_weights``).
+        max_value: proxies at or above it are left out.
+        max_disp_mask: also leave out those at or beyond the network's ``max_disp``.
+    """
+
+    def __init__(self, weights: Sequence[float] | None = None, max_value: float = 700.0,
+                 max_disp_mask: bool = False) -> None:
+        super().__init__(weights, 1.0, max_disp_mask)
+        self.max_value = float(max_value)
+
+    def __call__(self, outputs: Sequence[Tensor], target: Tensor, batch: dict | None = None) -> Tensor:
+        weights = self.weights if self.weights is not None else [1.0] * len(outputs)
+        if len(outputs) != len(weights):
+            raise ValueError(f"{len(outputs)} outputs but {len(weights)} loss weights")
+        valid = _valid(target) & (target < self.max_value)
+        if self.max_disp_mask and self.max_disp:
+            valid &= target < self.max_disp
+        if not bool(valid.any()):
+            return sum(_zero(o) for o in outputs)
+        return sum(w * (o[valid] - target[valid]).abs().mean() for o, w in zip(outputs, weights))
 
 
 class PhotoLoss:

@@ -79,6 +79,7 @@ def build_scheduler(optimizer: torch.optim.Optimizer, cfg: dict[str, Any] | None
     name = cfg.pop("name", None)
     if name in ("cosine", "onecycle"):
         total = max(int(total_steps() if callable(total_steps) else total_steps), 1)
+        total += int(cfg.get("extra_steps", 0) or 0) if name == "onecycle" else 0
     if name == "none":
         return None
     if name == "multistep":
@@ -96,6 +97,7 @@ def build_scheduler(optimizer: torch.optim.Optimizer, cfg: dict[str, Any] | None
             pct_start=float(cfg.get("pct_start", 0.3)),
             div_factor=float(cfg.get("div_factor", 25.0)),
             final_div_factor=float(cfg.get("final_div_factor", 1e4)),
+            anneal_strategy=str(cfg.get("anneal_strategy", "cos")),
             # momentum cycles only where the optimiser has one (Adam's beta1, SGD's momentum)
             cycle_momentum=bool(cfg.get("cycle_momentum", True)) and (
                 "betas" in optimizer.defaults or optimizer.defaults.get("momentum", 0) > 0))

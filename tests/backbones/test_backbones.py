@@ -25,17 +25,20 @@ from revlight.backbones.psmnet import ClampedAvgPool
 from revlight.data.io import DataError
 
 KEYS = Path(__file__).resolve().parents[1] / "fixtures" / "upstream_keys"
-NAMES = ["stereodepth", "psmnet", "gwcnet", "iresnet"]
-#: Parameters of the original networks (millions) and the outputs they return in training.
-PARAMETERS = {"stereodepth": 14.85, "psmnet": 5.22, "gwcnet": 6.91, "iresnet": 42.76}
-TRAIN_OUTPUTS = {"stereodepth": 3, "psmnet": 3, "gwcnet": 3, "iresnet": 6}
-MULTIPLE = {"stereodepth": 32, "psmnet": 16, "gwcnet": 16, "iresnet": 64}
+NAMES = ["stereodepth", "psmnet", "gwcnet", "iresnet", "raftstereo"]
+#: Parameters of the original networks (millions) and the outputs they return in training
+#: (RAFT-Stereo: one per update, train_iters 22).
+PARAMETERS = {"stereodepth": 14.85, "psmnet": 5.22, "gwcnet": 6.91, "iresnet": 42.76,
+              "raftstereo": 11.12}
+TRAIN_OUTPUTS = {"stereodepth": 3, "psmnet": 3, "gwcnet": 3, "iresnet": 6, "raftstereo": 22}
+MULTIPLE = {"stereodepth": 32, "psmnet": 16, "gwcnet": 16, "iresnet": 64, "raftstereo": 32}
 #: Small inputs each network accepts (H x W), for fast tests; max_disp 16 by default.
-SIZE = {"stereodepth": (64, 64), "psmnet": (32, 64), "gwcnet": (32, 64), "iresnet": (64, 64)}
+SIZE = {"stereodepth": (64, 64), "psmnet": (32, 64), "gwcnet": (32, 64), "iresnet": (64, 64),
+        "raftstereo": (64, 64)}
 #: Parameters no training output depends on: ResNet's classifier, kept for the checkpoints,
 #: and GwcNet's classif0, which the authors' version computes and drops.
 UNUSED = {"stereodepth": ("encoder.encoder.fc.",), "psmnet": (), "gwcnet": ("classif0.",),
-          "iresnet": ()}
+          "iresnet": (), "raftstereo": ()}
 DEVICES = ["cpu"] + (["cuda"] if torch.cuda.is_available() else [])
 
 
@@ -148,7 +151,7 @@ REFERENCE: dict = {
 }
 
 
-@pytest.mark.parametrize("name", NAMES)
+@pytest.mark.parametrize("name", sorted(REFERENCE))  # RAFT-Stereo's: tests/backbones/test_raftstereo.py
 def test_reproduces_the_authors_code(name):
     height, width, max_disp, expected = REFERENCE[name]
     net = build(name, max_disp=max_disp)
@@ -263,7 +266,8 @@ def test_registered_with_configs():
         assert cfg.backbone.name == name
         net = revlight.build_from_config("backbone", cfg.backbone)
         assert net.max_disp == cfg.backbone.max_disp
-        assert list(net.loss_weights) == list(cfg.backbone.loss_weights)
+        if cfg.backbone.loss_weights is not None:  # null: the network's own (RAFT-Stereo's)
+            assert list(net.loss_weights) == list(cfg.backbone.loss_weights)
 
 
 # -- parameters and the authors' names ------------------------------------------------------
@@ -284,6 +288,9 @@ def _authors_checkpoint(name: str, path: Path) -> dict[str, torch.Tensor]:
             state[key] = torch.tensor(7)
         else:
             state[key] = torch.randn(shape, generator=g)
+    for key in state:  # RAFT-Stereo's skip norm is one module under two names: one value
+        if ".downsample.1." in key and key.replace(".downsample.1.", ".norm3.") in state:
+            state[key] = state[key.replace(".downsample.1.", ".norm3.")]
     torch.save({"epoch": 10, "state_dict": {f"module.{k}": v for k, v in state.items()},
                 "optimizer": {"state": {}, "param_groups": [{"lr": 1e-4}]}}, path)
     return state

@@ -22,7 +22,7 @@ SCRIPTS = sorted(p.name for p in BENCHMARKS.glob("*.py") if not p.name.startswit
 
 MATCHING = ("bm", "bm+wild", "bm+wild-torch", "bm+wild-own", "sgm", "sgm-torch", "sgm+lrc",
             "opencv_sgbm", "opencv_sgbm+lrc", "opencv_sgbm_hh", "opencv_sgbm_3way")
-BACKBONES = ("stereodepth", "iresnet", "gwcnet", "psmnet")
+BACKBONES = ("stereodepth", "iresnet", "gwcnet", "psmnet", "raftstereo")
 
 #: script -> (the header cells of its table, the first cells of the rows it must print).
 TABLES: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {

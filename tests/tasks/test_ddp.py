@@ -105,10 +105,13 @@ def test_ddp_train_stereo_splits_each_epoch_between_two_processes(mcn, tmp_path)
     net = revlight.load_backbone("stereodepth", tmp_path / "checkpoints" / "last.ckpt",
                                  max_disp=48)
     assert not net.training
-    # the outputs, and the run's record (Hydra's .hydra/, the log of each process)
+    # the outputs, and the run's record (Hydra's .hydra/, the log of each process, the
+    # folder's claim: one lock and one settings record, rank 0's)
     names = {p.name for p in tmp_path.iterdir()}
     logs = {n for n in names if n.endswith(".log")}
-    assert names - logs == {".hydra", "checkpoints"}, names
+    assert names - logs == {".hydra", ".revlight", "checkpoints"}, names
+    assert sorted(p.name for p in (tmp_path / ".revlight").iterdir()) == ["lock",
+                                                                         "train_stereo.json"]
     assert "revlight.log" in logs and any("process_1" in n for n in logs), logs
 
 

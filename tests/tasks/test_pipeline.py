@@ -110,8 +110,10 @@ def test_experiments_sharing_a_cache_dir_share_their_common_stages(tmp_path):
         assert second["stages"][stage] != first["stages"][stage]
         assert Path(second["stages"][stage]).parent == cache
     for name in ("a", "b"):  # each output folder holds its table and where its stages are
-        folder = tmp_path / name
-        assert sorted(p.name for p in folder.iterdir()) == ["metrics.json", "metrics.md", "stages.json"]
+        folder = tmp_path / name  # (and its lock: .revlight/, no record: the stages hold theirs)
+        assert sorted(p.name for p in folder.iterdir()) == [".revlight", "metrics.json",
+                                                            "metrics.md", "stages.json"]
+        assert [p.name for p in (folder / ".revlight").iterdir()] == ["lock"]
     listed = json.loads((tmp_path / "b" / "stages.json").read_text())
     assert {s: v["folder"] for s, v in listed.items()} == second["stages"]
 
