@@ -43,10 +43,6 @@ from torch import Tensor, nn
 from revlight.backbones.common import check_stereo_pair
 
 MULTIPLE = 32
-#: The official defaults (train_stereo.py / evaluate_stereo.py at 6068c1a).
-DEFAULTS = dict(hidden_dims=(128, 128, 128), corr_levels=4, corr_radius=4, n_downsample=2,
-                context_norm="batch", n_gru_layers=3, shared_backbone=False,
-                slow_fast_gru=False)
 
 
 def sequence_weights(count: int, gamma: float = 0.9) -> list[float]:
@@ -314,7 +310,8 @@ class CorrPyramid:
 
 
 class RAFTStereo(nn.Module):
-    """RAFT-Stereo with the official defaults (see the module docstring).
+    """RAFT-Stereo with the official defaults (train_stereo.py and evaluate_stereo.py at
+    6068c1a; see the module docstring).
 
     Args:
         max_disp: kept for the interface (``max_disp_mask``, pictures); not a limit.
@@ -334,7 +331,7 @@ class RAFTStereo(nn.Module):
     multiple = MULTIPLE
 
     def __init__(self, max_disp: int = 192, iters: int = 32, train_iters: int = 22,
-                 hidden_dims: Sequence[int] = DEFAULTS["hidden_dims"], corr_levels: int = 4,
+                 hidden_dims: Sequence[int] = (128, 128, 128), corr_levels: int = 4,
                  corr_radius: int = 4, n_downsample: int = 2, context_norm: str = "batch",
                  n_gru_layers: int = 3, shared_backbone: bool = False,
                  slow_fast_gru: bool = False, freeze_bn: bool = True,

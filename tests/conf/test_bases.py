@@ -75,7 +75,7 @@ def test_help_lists_the_experiments_and_the_bases_apart(tmp_path):
     groups = dict(line.split(": ", 1) for line in listing.splitlines() if ": " in line)
     assert groups["experiment"].split(", ") == EXPERIMENTS
     assert groups["schedule"] == "kitti_raw, paper, synth"
-    assert groups["base"] == "data, experiment"
+    assert groups["base"] == "data, experiment, raftstereo"  # raftstereo: its official training
 
 
 # --- consensus presets --------------------------------------------------------------------
