@@ -84,9 +84,13 @@ def stored_scale(left: np.ndarray, right: np.ndarray, disparity: np.ndarray,
     return best
 
 
-def scale_message(found: tuple[float, float, float]) -> str:
-    """The line of a map :func:`stored_scale` found at another scale."""
+def scale_message(found: tuple[float, float, float], output: bool = False) -> str:
+    """The line of a map :func:`stored_scale` found at another scale; ``output``: a method's
+    output (proxies, predictions), which may also be that far off by itself (a network early
+    in its training is: a 1-step PSMNet's predictions fit x1/16 better)."""
     multiple, as_read, error = found
+    cause = (f"stored x{256 / multiple:g} instead of x256, or the method that made it is that "
+             "far off" if output else f"stored x{256 / multiple:g} instead of x256? expected "
+             "round(disparity * 256)")
     return (f"the images match this map far better with its values x{multiple:g} (photometric "
-            f"error {error:.3f} against {as_read:.3f} as read): stored x{256 / multiple:g} "
-            "instead of x256? expected round(disparity * 256)")
+            f"error {error:.3f} against {as_read:.3f} as read): {cause}")

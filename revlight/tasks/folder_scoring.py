@@ -96,7 +96,7 @@ class EvaluateModule(FrameModule):
             self.scale_warned = True
             log.warning("%s: %s (the prediction is scored as it is; the other files of %s are "
                         "not checked again)", self.predictions / f"{sample_id}.png",
-                        scale_message(found), self.predictions)
+                        scale_message(found, output=True), self.predictions)
 
     def predict_step(self, batch: dict[str, Any], batch_idx: int) -> dict[str, Any]:
         meta = batch["meta"]

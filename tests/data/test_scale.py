@@ -109,7 +109,8 @@ def test_proxies_and_predictions_of_another_scale_are_warned_of(root, tmp_path, 
     with caplog.at_level("WARNING", logger="revlight"):
         result = scored(root, tmp_path / "out", f"predictions={proxies}")
     lines = [r.getMessage() for r in caplog.records if "images match" in r.getMessage()]
-    assert len(lines) == 1 and "stored x512 instead of x256" in lines[0], lines
+    assert len(lines) == 1 and "stored x512 instead of x256, or the method that made it is " \
+        "that far off" in lines[0], lines
     assert "the prediction is scored as it is" in lines[0]
     assert result["all"]["epe"] > 1  # scored as it is
     from revlight.data.module import dataset_from_config

@@ -260,7 +260,7 @@ class StereoDataset(Dataset):
         if kind == "proxies":
             self._scale_checked.add(path.parent)
             log.warning("%s: %s (proxies; the other files of %s are not checked again)", path,
-                        scale_message(found), path.parent)
+                        scale_message(found, output=True), path.parent)
             return
         raise DataError(path, f"{kind}: {scale_message(found)}; task=check_data "
                               f"data={self.name} lists every such file")
