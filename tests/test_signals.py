@@ -25,6 +25,14 @@ def start(tmp_path: Path, *args: str) -> subprocess.Popen:
                             cwd=tmp_path, env={**os.environ, "PYTHONUNBUFFERED": "1"})
 
 
+def synth(tmp_path: Path, data: list[str]) -> None:
+    """The synthetic dataset of ``data`` (its overrides), written by ``task=synth``."""
+    made = subprocess.run([sys.executable, "-m", "revlight", "task=synth", *data,
+                           f"hydra.run.dir={tmp_path / 'run'}"], capture_output=True,
+                          text=True, cwd=tmp_path, timeout=300)
+    assert made.returncode == 0, made.stderr
+
+
 def terminate_when(process: subprocess.Popen, ready, timeout: float = 120,
                    signum: int = signal.SIGTERM) -> tuple[int, str]:
     """Signal ``process`` once ``ready()`` holds; its exit status and stderr."""
@@ -45,10 +53,7 @@ def test_the_stop_status_is_a_sigterm_exit():
 @pytest.mark.parametrize(("signum", "status"), [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
 def test_a_per_frame_task_stops_before_its_next_frame_and_resumes(tmp_path, signum, status):
     data = [f"data.root={tmp_path / 'data'}", "debug=tiny", "data.n_train=80", "data.limit=80"]
-    made = subprocess.run([sys.executable, "-m", "revlight", "task=synth", *data,
-                           f"hydra.run.dir={tmp_path / 'run'}"], capture_output=True,
-                          text=True, cwd=tmp_path, timeout=300)
-    assert made.returncode == 0, made.stderr
+    synth(tmp_path, data)
     out = tmp_path / "proxies"
     args = ["task=proxies", *data, f"output_dir={out}", "task.save_viz=true"]
     written = lambda: len(list((out / "proxies").glob("*.png"))) if (out / "proxies").is_dir() else 0  # noqa: E731
@@ -71,10 +76,7 @@ def test_a_per_frame_task_stops_before_its_next_frame_and_resumes(tmp_path, sign
 @pytest.mark.parametrize(("signum", "status"), [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
 def test_a_training_stops_at_the_end_of_its_step_with_one_line(tmp_path, signum, status):
     data = [f"data.root={tmp_path / 'data'}", "debug=tiny"]
-    made = subprocess.run([sys.executable, "-m", "revlight", "task=synth", *data,
-                           f"hydra.run.dir={tmp_path / 'run'}"], capture_output=True,
-                          text=True, cwd=tmp_path, timeout=300)
-    assert made.returncode == 0, made.stderr
+    synth(tmp_path, data)
     out = tmp_path / "train"
     process = start(tmp_path, "task=train_stereo", *data, "backbone=stereodepth",
                     "trainer.accelerator=cpu", "trainer.max_steps=100000",
@@ -91,10 +93,7 @@ def test_a_training_stops_at_the_end_of_its_step_with_one_line(tmp_path, signum,
 
 def test_a_pipeline_stops_in_its_running_stage_and_marks_it_not_done(tmp_path):
     data = [f"data.root={tmp_path / 'data'}", "debug=tiny", "data.n_train=80", "data.limit=80"]
-    made = subprocess.run([sys.executable, "-m", "revlight", "task=synth", *data,
-                           f"hydra.run.dir={tmp_path / 'run'}"], capture_output=True,
-                          text=True, cwd=tmp_path, timeout=300)
-    assert made.returncode == 0, made.stderr
+    synth(tmp_path, data)
     out = tmp_path / "pipe"
     args = ["task=pipeline", "task.stages=[proxies,train_mcn]", *data, f"output_dir={out}"]
     written = lambda: len(list(out.glob("proxies-*/proxies/*.png")))  # noqa: E731

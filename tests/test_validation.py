@@ -19,12 +19,10 @@ from revlight.data.io import DataError
 from revlight.validation import ConfigError
 
 
-@pytest.fixture(scope="module")
-def root(tmp_path_factory):
-    folder = tmp_path_factory.mktemp("valid")
-    run(revlight.compose(["task=synth", "debug=tiny", f"data.root={folder / 'data'}",
-                          f"output_dir={folder / 'synth'}"]))
-    return folder / "data"
+@pytest.fixture
+def root(synth_root):
+    """The test kit's tiny synthetic dataset (debug=tiny's: 2 + 1 frames of 64 x 128)."""
+    return synth_root
 
 
 def task(root: Path, out: Path, *extra: str):

@@ -20,12 +20,10 @@ from revlight.data.io import DataError
 from revlight.tasks.trainers import remove_stale_temporaries
 
 
-@pytest.fixture(scope="module")
-def root(tmp_path_factory):
-    folder = tmp_path_factory.mktemp("claim")
-    run(revlight.compose(["task=synth", "debug=tiny", f"data.root={folder / 'data'}",
-                          f"output_dir={folder / 'synth'}"]))
-    return folder / "data"
+@pytest.fixture
+def root(synth_root):
+    """The test kit's tiny synthetic dataset (debug=tiny's: 2 + 1 frames of 64 x 128)."""
+    return synth_root
 
 
 def proxies(root: Path, out: Path, *extra: str):
