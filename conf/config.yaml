@@ -20,6 +20,7 @@ defaults:
   - _self_
   - debug: null       # debug=tiny: any command shrunk to a minute or two on a CPU (conf/debug/)
   - optional debug/data@data: ${debug}_${data}  # its part for the chosen dataset (conf/debug/data/)
+  - optional debug/backbone@backbone: ${debug}_${backbone}  # its part for the chosen network (conf/debug/backbone/)
 
 output_dir: ${hydra:runtime.output_dir}  # where a task writes its files
 seed: 0  # seed of every random draw

@@ -200,7 +200,7 @@ def test_a_misspelt_option_is_one_line_with_the_closest_names(tmp_path):
                                          "psmnet_mcn_bmw"),
         (["-m", "backbone=psmnet,gwcnett"], "error: no backbone option 'gwcnett'"),
         (["logger=[csv,tensorbord]"], "did you mean tensorboard?"),
-        (["backbone=xyz"], "its options: gwcnet, iresnet, psmnet, stereodepth"),
+        (["backbone=xyz"], "its options: gwcnet, iresnet, psmnet, raftstereo, stereodepth"),
     ):
         result = revlight_cli(*args, tmp_path=tmp_path)
         assert result.returncode == 1

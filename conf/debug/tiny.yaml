@@ -2,7 +2,8 @@
 # debug=tiny: any command shrunk to a run of a minute or two on a CPU (frames, steps, crops,
 # network width, consensus N). The one place the tiny settings live: the tests, the benchmarks'
 # smoke runs and the documented commands' checks use it. What a dataset needs beyond these
-# (the synthetic one's frame count and size) is in conf/debug/data/tiny_<dataset>.yaml.
+# (the synthetic one's frame count and size) is in conf/debug/data/tiny_<dataset>.yaml, what a
+# network needs (RAFT-Stereo's updates) in conf/debug/backbone/tiny_<backbone>.yaml.
 defaults:
   - override /logger: none  # no log files
 
