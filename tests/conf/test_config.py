@@ -55,6 +55,13 @@ def test_option_composes_and_names_a_component(group, option, tmp_path):
                                                                    if k != "root"}
         OmegaConf.to_container(cfg, resolve=True)
         return
+    if group == "debug/backbone":  # debug=<mode>'s part for backbone=<network>, chosen by both
+        mode, network = option.split("_", 1)
+        cfg = revlight.compose([f"debug={mode}", f"backbone={network}", f"output_dir={tmp_path}"])
+        part = OmegaConf.load(CONF / "debug" / "backbone" / f"{option}.yaml")
+        assert {k: cfg.backbone[k] for k in part} == dict(part)
+        OmegaConf.to_container(cfg, resolve=True)
+        return
     override = f"+{group}={option}" if group in ("experiment", "recipe") else f"{group}={option}"
     cfg = revlight.compose([override, f"output_dir={tmp_path}"])
     if group == "recipe":  # a global delta of an experiment: the stages and what they learn
