@@ -36,7 +36,7 @@ class Stopped(Exception):
         self.status = status
 
 
-def _handler(signum: int, previous: Any) -> Any:
+def _handler(previous: Any) -> Any:
     def handle(number: int, frame: Any) -> None:
         if number == signal.SIGINT and requested.is_set() and signal.SIGINT in _received:
             raise KeyboardInterrupt  # the second Ctrl+C: now
@@ -58,7 +58,7 @@ def install() -> None:
         previous = signal.getsignal(signum)
         if getattr(previous, "asks_for_a_stop", False):
             continue  # installed already
-        signal.signal(signum, _handler(signum, previous))
+        signal.signal(signum, _handler(previous))
 
 
 def signal_name() -> str:

@@ -102,7 +102,7 @@ def _type_problem(key: str, value: Any, default: Any) -> str | None:
         return None
     if isinstance(default, bool):
         return None if isinstance(value, bool) else "true or false"
-    if isinstance(default, int) and _is_number(default):
+    if isinstance(default, int):  # bool, an int too, is handled above
         if isinstance(value, int) and not isinstance(value, bool):
             return None
         if isinstance(value, float) and not value.is_integer() and key.endswith("val_frames"):
