@@ -57,6 +57,12 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--train-option", action="append", default=[], metavar="KEY=VALUE",
                         help="an override of every stereo training, e.g. backbone.init_disp=6 "
                              "(repeatable)")
+    parser.add_argument("--backbone-option", action="append", default=[], metavar="KEY=VALUE",
+                        help="an override of the network, in training and testing, e.g. "
+                             "backbone.iters=7 (repeatable)")
+    parser.add_argument("--proxy-loss", default="proxy",
+                        help="loss group option of the proxy rows (PHOTO's is photo), e.g. "
+                             "sequence: RAFT-Stereo's official loss")
     parser.add_argument("--flip-p", type=float, default=0.5,
                         help="flip-and-swap probability (the authors' 0.5; 0: the pairs as they are)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the trainings")
@@ -82,7 +88,7 @@ def main(argv: list[str] | None = None) -> None:
             if not (folder / source[1]).is_dir() or not (folder / "metrics.json").is_file():
                 raise SystemExit(f"{folder / source[1]}: not found; run benchmarks/table1.py "
                                  f"--out {table1} first")
-            supervision = [f"proxies={folder / source[1]}"]
+            supervision = [f"proxies={folder / source[1]}", f"loss={args.proxy_loss}"]
             right = folder / f"{source[1]}_right"
             if args.flip_p > 0:
                 if not right.is_dir():
@@ -93,7 +99,7 @@ def main(argv: list[str] | None = None) -> None:
             train_metrics = json.loads((folder / "metrics.json").read_text())
         start = time.perf_counter()
         run(revlight.compose([
-            "task=train_stereo", f"backbone={args.backbone}", *supervision,
+            "task=train_stereo", f"backbone={args.backbone}", *args.backbone_option, *supervision,
             f"data.limit={args.frames}", "data.split=training", *args.data_option, "logger=none",
             f"trainer.max_steps={args.steps}", "trainer.max_epochs=-1", f"task.crop=[{crop[0]},{crop[1]}]",
             f"task.lr={args.lr}", "task.lr_milestones=[1000000]", f"task.flip_p={args.flip_p}",
@@ -101,7 +107,8 @@ def main(argv: list[str] | None = None) -> None:
             f"output_dir={out / tag}"]))
         seconds = time.perf_counter() - start
         test = run(revlight.compose([
-            "task=evaluate", f"backbone={args.backbone}", "data.split=testing", *args.data_option,
+            "task=evaluate", f"backbone={args.backbone}", *args.backbone_option, "data.split=testing",
+            *args.data_option,
             f"ckpt={out / tag / 'checkpoints' / 'last.ckpt'}", f"output_dir={out / (tag + '_test')}"]))
         rows[name] = {"train_proxies": train_metrics, "test": test, "seconds": round(seconds, 1)}
         print(f"[{name}: trained in {seconds:.0f} s]", flush=True)

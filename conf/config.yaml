@@ -9,14 +9,14 @@ defaults:
   - filter: wild      # confidence filter of the matcher's disparities: wild (BM/W), lrc (SGM/L), none
   - completion: monoresmatch  # monocular completion network (MCN)
   - consensus: arc    # consensus distillation: arc (the paper's), rc, ac, r, plain (Table 1 rows)
-  - backbone: null    # deep stereo network
   - proxy: traditional  # proxy source: traditional (matcher + filter), lidar, gt, ...
-  - loss: proxy       # stereo training loss: proxy (smooth L1 on proxies) or photo (PHOTO baseline)
+  - loss: default     # stereo training loss: default (the network's own, else proxy), proxy (smooth L1 on proxies), sequence, photo (PHOTO baseline)
   - trainer: default  # Lightning Trainer arguments
   - logger: csv       # training logger: csv, tensorboard, wandb, mlflow, none
   - callbacks: default  # training callbacks: best checkpoint, learning-rate monitor, ...
-  - optimizer: adam   # optimiser of the trainings (the authors'): adam, adamw, sgd
-  - scheduler: multistep  # learning-rate schedule (the authors'): multistep, cosine, onecycle, none
+  - optimizer: default  # optimiser of the trainings: default (the network's own, else the authors' Adam), adam, adamw, sgd
+  - scheduler: default  # learning-rate schedule: default (the network's own, else the authors' multistep), multistep, cosine, onecycle, none
+  - backbone: null    # deep stereo network (after the groups whose default is the network's own)
   - _self_
   - debug: null       # debug=tiny: any command shrunk to a minute or two on a CPU (conf/debug/)
   - optional debug/data@data: ${debug}_${data}  # its part for the chosen dataset (conf/debug/data/)

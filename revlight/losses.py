@@ -360,11 +360,12 @@ class SequenceLoss(ProxyLoss):
         weights: one weight per output (None: the backbone's ``loss_weights``).
         max_value: proxies at or above it are left out.
         max_disp_mask: also leave out those at or beyond the network's ``max_disp``.
+        beta: smooth L1's transition point in place of the L1 (0, the official: the L1).
     """
 
     def __init__(self, weights: Sequence[float] | None = None, max_value: float = 700.0,
-                 max_disp_mask: bool = False) -> None:
-        super().__init__(weights, 1.0, max_disp_mask)
+                 max_disp_mask: bool = False, beta: float = 0.0) -> None:
+        super().__init__(weights, beta, max_disp_mask)
         self.max_value = float(max_value)
 
     def __call__(self, outputs: Sequence[Tensor], target: Tensor, batch: dict | None = None) -> Tensor:
@@ -376,7 +377,8 @@ class SequenceLoss(ProxyLoss):
             valid &= target < self.max_disp
         if not bool(valid.any()):
             return sum(_zero(o) for o in outputs)
-        return sum(w * (o[valid] - target[valid]).abs().mean() for o, w in zip(outputs, weights))
+        return sum(w * F.smooth_l1_loss(o[valid], target[valid], beta=self.beta)  # beta 0: L1
+                   for o, w in zip(outputs, weights))
 
 
 class PhotoLoss:

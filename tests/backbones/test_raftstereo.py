@@ -116,6 +116,9 @@ def test_the_sequence_loss_weighs_the_updates_as_the_official_code():
     assert float(masked([first, last], target)) == pytest.approx(0.5 * 2 + 1.0 * 0.5)
     none = torch.zeros_like(target)
     assert float(loss([first, last], none)) == 0
+    smooth = SequenceLoss([0.5, 1.0], beta=1.0)  # smooth L1 in place of the official L1
+    # first: |e| 2 -> 1.5, 0 -> 0; last: 0.5 -> 0.125, 1 -> 0.5 (0.5 e^2 under beta 1)
+    assert float(smooth([first, last], target)) == pytest.approx(0.5 * 0.75 + 1.0 * 0.3125)
 
 
 def test_the_official_schedule_is_one_cycle_over_the_run_and_100_steps():
@@ -152,3 +155,23 @@ def test_the_experiments_train_it_as_the_official_code():
     assert settings.task.lr == 2e-4 and settings.trainer.gradient_clip_val == 1.0
     photo = revlight.compose(["+experiment=raftstereo_photo"])
     assert photo.task.supervision == "photo"  # the pipeline gives it loss=photo
+
+
+def test_a_plain_training_of_it_defaults_to_the_official_loss_optimiser_and_schedule():
+    """backbone=raftstereo alone (the loss, optimizer and scheduler groups' ``default``)
+    trains as the official code does; a group named on the command line wins; the other
+    networks keep the authors' smooth L1, Adam and steps."""
+    cfg = revlight.compose(["task=train_stereo", "backbone=raftstereo"])
+    assert dict(cfg.loss) == {"name": "sequence", "weights": None, "beta": 0.0,
+                              "max_disp_mask": False, "max_value": 700.0}
+    assert dict(cfg.optimizer) == dict(revlight.compose(["optimizer=raftstereo"]).optimizer)
+    assert dict(cfg.scheduler) == dict(revlight.compose(["scheduler=raftstereo"]).scheduler)
+    chosen = revlight.compose(["task=train_stereo", "backbone=raftstereo", "optimizer=adam",
+                               "scheduler=multistep", "loss=proxy"])
+    assert (chosen.optimizer.name, chosen.scheduler.name, chosen.loss.name) == (
+        "adam", "multistep", "proxy")
+    for network in ("stereodepth", "psmnet", "gwcnet", "iresnet"):
+        other = revlight.compose(["task=train_stereo", f"backbone={network}"])
+        assert dict(other.loss) == dict(revlight.compose(["loss=proxy"]).loss)
+        assert dict(other.optimizer) == dict(revlight.compose(["optimizer=adam"]).optimizer)
+        assert dict(other.scheduler) == {"name": "multistep"}

@@ -62,6 +62,19 @@ def test_option_composes_and_names_a_component(group, option, tmp_path):
         assert {k: cfg.backbone[k] for k in part} == dict(part)
         OmegaConf.to_container(cfg, resolve=True)
         return
+    if group == "training":  # a network's own <part> (<network>_<part>), its part=default's choice
+        network, part = option.rsplit("_", 1)
+        (entry,) = OmegaConf.load(CONF / "training" / f"{option}.yaml").defaults
+        target = entry.split("/")[2].split("@")[0]  # /<part>/<target>@_here_
+        cfg = revlight.compose([f"backbone={network}", f"output_dir={tmp_path}"])
+        named = revlight.compose([f"backbone={network}", f"{part}={target}",
+                                  f"output_dir={tmp_path}"])
+        node = OmegaConf.to_container(cfg[part], resolve=True)
+        assert node == {**node, **OmegaConf.to_container(named[part], resolve=True)}
+        if part == "loss":  # the default's keys beside the network's own are its arguments too
+            params = dict(node)
+            check_arguments(registry("loss").get(params.pop("name")), params, "loss")
+        return
     override = f"+{group}={option}" if group in ("experiment", "recipe") else f"{group}={option}"
     cfg = revlight.compose([override, f"output_dir={tmp_path}"])
     if group == "recipe":  # a global delta of an experiment: the stages and what they learn
