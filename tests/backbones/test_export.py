@@ -66,14 +66,20 @@ def test_export_errors(released, tmp_path):
     assert not (tmp_path / "model.pt").exists()
 
 
-@pytest.mark.parametrize("name", ["stereodepth", "psmnet", "gwcnet", "iresnet"])
+#: Construction keywords of the dynamic export's networks: RAFT-Stereo's updates are unrolled in
+#: the graph, so 2 of them keep its export short (the same graph repeated 32 times otherwise).
+EXPORTED = {"stereodepth": {}, "psmnet": {}, "gwcnet": {}, "iresnet": {},
+            "raftstereo": {"iters": 2}}
+
+
+@pytest.mark.parametrize("name", sorted(EXPORTED))
 def test_dynamic_onnx_export_matches_eager_at_any_size(name, tmp_path):
     pytest.importorskip("onnxscript")
     onnxruntime = pytest.importorskip("onnxruntime")
     from revlight.backbones.export import export_onnx
 
     torch.manual_seed(0)
-    net = revlight.build("backbone", name, max_disp=16).eval()
+    net = revlight.build("backbone", name, max_disp=16, **EXPORTED[name]).eval()
     size = getattr(net, "export_min_size", 2 * net.multiple)
     example = (torch.rand(1, 3, size, size), torch.rand(1, 3, size, size))
     export_onnx(net, tmp_path / "m.onnx", example, dynamic=True)
