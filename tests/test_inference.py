@@ -203,6 +203,10 @@ def test_hubconf_entries_build_the_released_networks_from_local_files(released):
     entries = [name for name in dir(hubconf) if callable(getattr(hubconf, name))
                and not name.startswith("_")]
     assert {f"{name}_kitti" for name in ("psmnet", "gwcnet", "iresnet", "stereodepth")} <= set(entries)
+    assert {f"raftstereo_{name}" for name in ("sceneflow", "middlebury", "eth3d", "realtime")} | {
+        "iraftstereo_rvc"} <= set(entries)
+    realtime = hubconf.raftstereo_realtime(pretrained=False)
+    assert realtime.iters == 7 and realtime.shared_backbone and not realtime.training
     untrained = torch.hub.load(str(REPO), "iresnet_kitti", source="local", pretrained=False,
                                trust_repo=True)
     assert type(untrained).__name__ == "IResNet" and not untrained.training

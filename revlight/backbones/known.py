@@ -63,9 +63,36 @@ KNOWN: dict[str, KnownCheckpoint] = {
         "https://drive.google.com/file/d/1E83Cu1eF_tTShbjlG-b8_K3tgasU_tVy/view", _REVERSING),
 }
 
+#: RAFT-Stereo's released files (princeton-vl/RAFT-Stereo, README "Demos"): one zip holds all
+#: five, each a plain state dict of ``nn.DataParallel`` (``module.<name>`` keys), saved under
+#: the name it has in the zip; the arguments are the ones its demo command gives.
+_RAFT_ZIP = ("https://www.dropbox.com/s/ftveifyqcomiwaq/models.zip (unzip; or the Google Drive "
+             "folder https://drive.google.com/drive/folders/1booUFYEXmsdombVuglatP0nZXb5qI89J)")
+_RAFT = "Lipson, Teed, Deng, 3DV 2021 (princeton-vl/RAFT-Stereo)"
+KNOWN.update({
+    "raftstereo-sceneflow": KnownCheckpoint(
+        "raftstereo", {"iters": 32}, _RAFT_ZIP, f"{_RAFT}: trained on SceneFlow", ".pth"),
+    "raftstereo-middlebury": KnownCheckpoint(
+        "raftstereo", {"iters": 32}, _RAFT_ZIP,
+        f"{_RAFT}: the SceneFlow model fine-tuned on Middlebury 2014 (their pick for images "
+        "in the wild)", ".pth"),
+    "raftstereo-eth3d": KnownCheckpoint(
+        "raftstereo", {"iters": 32}, _RAFT_ZIP, f"{_RAFT}: the model of their ETH3D demo", ".pth"),
+    "raftstereo-realtime": KnownCheckpoint(
+        "raftstereo", {"iters": 7, "shared_backbone": True, "n_downsample": 3,
+                       "n_gru_layers": 2, "slow_fast_gru": True}, _RAFT_ZIP,
+        f"{_RAFT}: the realtime model (shared backbone, 1/8, two GRU levels, 7 updates)", ".pth"),
+    "iraftstereo_rvc": KnownCheckpoint(
+        "raftstereo", {"iters": 32, "context_norm": "instance"}, _RAFT_ZIP,
+        f"{_RAFT}: iRaftStereo_RVC (Jiang et al., Robust Vision Challenge 2022, mixed "
+        "datasets)", ".pth"),
+})
 
-#: Short names: ``psmnet_kitti`` for ``reversing_psmnet_kitti`` and so on.
-ALIASES: dict[str, str] = {name.removeprefix("reversing_"): name for name in KNOWN}
+
+#: Short names: ``psmnet_kitti`` for ``reversing_psmnet_kitti``, ``raftstereo_sceneflow`` for
+#: ``raftstereo-sceneflow`` and so on.
+ALIASES: dict[str, str] = {short: name for name in KNOWN
+                           if (short := name.removeprefix("reversing_").replace("-", "_")) != name}
 
 
 def canonical(name: str, known: dict[str, KnownCheckpoint] | None = None) -> str | None:

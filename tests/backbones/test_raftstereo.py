@@ -84,6 +84,36 @@ def test_loads_the_released_format_a_plain_data_parallel_state_dict(tmp_path):
         load_backbone("raftstereo", tmp_path / "rt.pth")
 
 
+def test_the_released_names_load_the_unzipped_files_with_their_demo_arguments(
+        tmp_path, monkeypatch, caplog):
+    """ckpt=raftstereo-realtime (or raftstereo_realtime, torch.hub's raftstereo_realtime)
+    finds the file of the official zip in the checkpoint folder and builds the realtime
+    network at its 7 updates: the official code's output on these weights."""
+    from revlight.backbones import known
+
+    net = formula_net("realtime")
+    monkeypatch.setenv("REVLIGHT_CHECKPOINTS", str(tmp_path))
+    torch.save({f"module.{k}": v for k, v in net.state_dict().items()},
+               tmp_path / "raftstereo-realtime.pth")  # its name in models.zip
+    left, right = formula_pair(64, 128)
+    mean, std, *pixels = REFERENCE["realtime"][3]["eval"][0]
+    for name in ("raftstereo-realtime", "raftstereo_realtime"):
+        loaded = load_backbone(name)
+        assert loaded.iters == 7 and loaded.shared_backbone and not loaded.training
+        with torch.no_grad():
+            out = loaded(left, right)[0]
+        actual = [out.mean().item(), out.std().item(), out[0, 0, 5, 7].item(),
+                  out[0, 0, 32, 64].item(), out[0, 0, 61, 119].item()]
+        assert actual == pytest.approx([mean, std, *pixels], rel=0, abs=1e-3)
+    assert "no sha256 recorded for 'raftstereo-realtime' yet" in caplog.text
+    for name in ("raftstereo-sceneflow", "raftstereo-middlebury", "raftstereo-eth3d",
+                 "iraftstereo_rvc"):
+        with pytest.raises(revlight.data.io.DataError, match=f"{name}.pth: the known checkpoint"):
+            load_backbone(name)
+    # the RVC model's context encoder normalises by instance, as its demo command says
+    assert known.KNOWN["iraftstereo_rvc"].arguments["context_norm"] == "instance"
+
+
 def test_batch_norm_is_frozen_in_training_and_gradients_flow():
     net = revlight.build("backbone", "raftstereo", train_iters=3)
     before = {k: v.clone() for k, v in net.state_dict().items() if "running" in k}
