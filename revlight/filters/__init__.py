@@ -1,6 +1,5 @@
 """Confidence filters: matching -> bool mask of the pixels to keep, one module each."""
 
-import functools
 import types
 from typing import Any
 
@@ -12,24 +11,12 @@ def taking_arrays(built: Any) -> Any:
     built-in filters do already (``revlight.accepts_arrays``); a plugin's class gets its
     ``__call__`` decorated the same way, once (instances stay of their class), and a plain
     function is wrapped. Anything else is returned as it is."""
-    from revlight.matching.base import as_image
+    from revlight.matching.base import accepts_arrays
 
-    if isinstance(built, types.FunctionType):
-        if getattr(built, "accepts_arrays", False):
-            return built
-
-        @functools.wraps(built)
-        def filter_(matching: Any, left: Any, right: Any, *args: Any, **kwargs: Any) -> Any:
-            return built(matching, as_image(left, "left") if left is not None else None,
-                         as_image(right, "right") if right is not None else None,
-                         *args, **kwargs)
-
-        filter_.accepts_arrays = True  # type: ignore[attr-defined]
-        return filter_
+    if isinstance(built, types.FunctionType):  # filter(matching, left, right, ...): the
+        return accepts_arrays(built)           # matching stands where a method's self does
     call = getattr(type(built), "__call__", None)
     if isinstance(call, types.FunctionType) and not getattr(call, "accepts_arrays", False):
-        from revlight.matching.base import accepts_arrays
-
         type(built).__call__ = accepts_arrays(call)
     return built
 
