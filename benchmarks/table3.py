@@ -60,9 +60,9 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--backbone-option", action="append", default=[], metavar="KEY=VALUE",
                         help="an override of the network, in training and testing, e.g. "
                              "backbone.iters=7 (repeatable)")
-    parser.add_argument("--proxy-loss", default="proxy",
-                        help="loss group option of the proxy rows (PHOTO's is photo), e.g. "
-                             "sequence: RAFT-Stereo's official loss")
+    parser.add_argument("--proxy-loss", default="default",
+                        help="loss group option of the proxy rows (PHOTO's is photo; default: "
+                             "the network's own, RAFT-Stereo's sequence loss, else proxy)")
     parser.add_argument("--flip-p", type=float, default=0.5,
                         help="flip-and-swap probability (the authors' 0.5; 0: the pairs as they are)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the trainings")
