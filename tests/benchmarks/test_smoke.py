@@ -52,6 +52,8 @@ TABLES: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
                        "total PFLOP", "hours at the rate", "params", "memory estimate", "disk"),
                       ("proxies", "train_mcn", "distill", "train_stereo", "evaluate",
                        "Table 3 row")),
+    "raft_official.py": (("RAFT-Stereo", "revlight (s)", "official code (s)"),
+                         ("eval 64 x 128, B=1, 2 updates", "train step 64 x 128, B=2, 2 updates")),
     "matching.py": (("input", "method", "s / frame", "x SGBM", "peak MB", "density Noc %",
                      "D1 Noc %", "EPE Noc", "BAD1 Noc %", "D1 All %", "EPE All"),
                     ("kitti", "synth")),
