@@ -337,6 +337,20 @@ def test_ckpt_path_resumes_from_another_runs_checkpoint(root, tmp_path):
         train(root, tmp_path / "third", f"ckpt_path={tmp_path / 'missing.ckpt'}")
 
 
+def test_a_finished_training_started_again_leaves_its_checkpoint_as_it_is(root, tmp_path):
+    """A rerun of a training that reached its length trains nothing and rewrites nothing, so
+    an evaluation recorded with the checkpoint's digest still holds; a longer run saves."""
+    train(root, tmp_path, "trainer.max_steps=2")
+    ckpt = tmp_path / "checkpoints" / "last.ckpt"
+    before, stamp = ckpt.read_bytes(), ckpt.stat().st_mtime_ns
+    again = train(root, tmp_path, "trainer.max_steps=2")
+    assert again["steps"] == 2
+    assert ckpt.read_bytes() == before and ckpt.stat().st_mtime_ns == stamp
+    longer = train(root, tmp_path, "trainer.max_steps=3")
+    assert longer["steps"] == 3 and ckpt.read_bytes() != before
+    assert torch.load(ckpt, weights_only=True)["global_step"] == 3
+
+
 # -- checkpoints written atomically, read weights-only ----------------------------------------
 class _Payload:
     """Unpickling this runs code: it creates the file ``marker``."""

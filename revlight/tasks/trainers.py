@@ -237,13 +237,29 @@ def load_initial_weights(model: Any, path: str | None, kind: str, name: str,
     log.info("starting from the weights of %s", path)
 
 
+def saved_step(path: Path) -> int | None:
+    """The ``global_step`` of the Lightning checkpoint at ``path``, read without its tensors
+    (memory-mapped), or None where there is none or it does not read."""
+    if not path.is_file():
+        return None
+    try:
+        import torch
+
+        step = torch.load(path, map_location="cpu", mmap=True, weights_only=True).get("global_step")
+    except Exception:  # a truncated or foreign file: saved again
+        return None
+    return int(step) if isinstance(step, int) else None
+
+
 def finish_training(trainer: Any, out: Path, what: str) -> dict[str, Any]:
     """Save ``out/checkpoints/last.ckpt`` at the final step, print ``what`` with the
     validation metrics, and return the run's summary (checkpoint, steps, logged metrics)."""
     last = out / CHECKPOINTS / "last.ckpt"
     # The periodic saves may stop short of the last step (max_steps inside an epoch); every
-    # rank calls this, Lightning writes it once.
-    trainer.save_checkpoint(last, weights_only=False)  # the whole state: a training resumes from it
+    # rank calls this, Lightning writes it once. A finished run started again trains nothing:
+    # its file stays as it is (the tasks that read it by its digest still hold).
+    if saved_step(last) != trainer.global_step:
+        trainer.save_checkpoint(last, weights_only=False)  # the whole state: a training resumes from it
     metrics = {k: float(v) for k, v in trainer.callback_metrics.items()}
     if trainer.is_global_zero:  # under DDP every process gets here; one tells
         print(f"{what} for {trainer.global_step} steps ({trainer.world_size} process"
