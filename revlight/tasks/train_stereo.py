@@ -50,8 +50,9 @@ def warn_beyond_max_disp(folder: Path, max_disp: float | None, masked: bool) -> 
         return
     share, read = share_beyond(folder, float(max_disp))
     if share > 0:
-        log.warning("%.2f%% of the proxy pixels (in %d maps of %s) are at or beyond the "
-                    "network's max_disp=%g, which it cannot predict: %s", share, read, folder,
+        log.warning("%s of the proxy pixels (in %d maps of %s) are at or beyond the "
+                    "network's max_disp=%g, which it cannot predict: %s",
+                    f"{share:.2f}%" if share >= 0.01 else "under 0.01%", read, folder,
                     max_disp, "left out (loss.max_disp_mask=true)" if masked else
                     "they are trained on (the authors' loss); loss.max_disp_mask=true leaves "
                     "them out")
@@ -69,8 +70,10 @@ def train_stereo(cfg: Any) -> dict[str, Any]:
 
     out = output_dir(cfg)
     if cfg.get("backbone") is None:
-        raise ValueError("task=train_stereo needs a backbone (backbone=psmnet, gwcnet, iresnet, "
-                         "stereodepth)")
+        import revlight
+
+        raise ValueError("task=train_stereo needs a backbone (backbone=NAME, one of "
+                         f"{', '.join(sorted(revlight.available('backbone')))})")
     t = cfg.task
     proxies = cfg.get("proxies")
     for folder in (proxies, t.proxies_right):
