@@ -1,8 +1,10 @@
-"""Helpers for tests that install packages into a private folder and run them there."""
+"""Helpers for tests that install packages into a private folder and run them there, and for
+the tests that run a documentation page's commands."""
 
 from __future__ import annotations
 
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -37,3 +39,21 @@ def skip_without_native(native: bool | str = True) -> None:
 
         if kernels.library() is None:
             pytest.skip(f"no native kernels here: {kernels.failure()}")
+
+
+def section(text: str, heading: str) -> str:
+    """The text under ``## <heading>`` up to the next ``## ``."""
+    start = text.index(f"\n## {heading}\n")
+    end = text.find("\n## ", start + 1)
+    return text[start:end if end > 0 else len(text)]
+
+
+def commands(text: str) -> list[str]:
+    """The command lines of the fenced bash blocks, continuation lines joined."""
+    lines = []
+    for block in re.findall(r"```bash\n(.*?)```", text, re.S):
+        for line in block.replace("\\\n", " ").splitlines():
+            line = line.split("  #")[0].strip()  # a trailing comment
+            if line and not line.startswith("#"):
+                lines.append(line)
+    return lines

@@ -12,7 +12,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import re
 import shlex
 import subprocess
 import sys
@@ -23,27 +22,10 @@ import pytest
 
 from revlight.data import layouts
 
-ROOT = Path(__file__).resolve().parents[2]
+from helpers import ROOT, commands, section
+
 PAGE = ROOT / "docs" / "reproducing.md"
 SHRINK = ["debug=tiny", "trainer=cpu"]
-
-
-def section(text: str, heading: str) -> str:
-    """The text under ``## <heading>`` up to the next ``## ``."""
-    start = text.index(f"\n## {heading}\n")
-    end = text.find("\n## ", start + 1)
-    return text[start:end if end > 0 else len(text)]
-
-
-def commands(text: str) -> list[str]:
-    """The command lines of the fenced bash blocks, continuation lines joined."""
-    lines = []
-    for block in re.findall(r"```bash\n(.*?)```", text, re.S):
-        for line in block.replace("\\\n", " ").splitlines():
-            line = line.split("  #")[0].strip()  # a trailing comment
-            if line and not line.startswith("#"):
-                lines.append(line)
-    return lines
 
 
 def swept(arguments: list[str]) -> int:

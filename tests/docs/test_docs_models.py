@@ -4,7 +4,6 @@ debug=tiny), on a file of the official layout made locally and saved where the p
 from __future__ import annotations
 
 import os
-import re
 import subprocess
 import sys
 
@@ -13,17 +12,9 @@ import numpy as np
 import torch
 
 import revlight
-from helpers import ROOT
+from helpers import ROOT, commands, section
 
 DOC = ROOT / "docs" / "models.md"
-
-
-def commands(section: str) -> list[str]:
-    """The ``python -m revlight`` commands of the bash block under ``section``, one a line."""
-    text = DOC.read_text().split(f"## {section}\n", 1)[1].split("\n## ", 1)[0]
-    (block,) = re.findall(r"^```bash\n(.*?)^```", text, re.M | re.S)
-    joined = re.sub(r"\\\n\s*", "", block)
-    return [line for line in joined.splitlines() if line.startswith("python -m revlight")]
 
 
 def test_the_raftstereo_commands_run_as_written(tmp_path):
@@ -48,7 +39,7 @@ def test_the_raftstereo_commands_run_as_written(tmp_path):
     assert made.returncode == 0, made.stderr
     (tmp_path / "out" / "consensus").mkdir()
     (tmp_path / "out" / "made" / "proxies").rename(tmp_path / "out" / "consensus" / "consensus")
-    found = commands("RAFT-Stereo's released models")
+    found = commands(section(DOC.read_text(), "RAFT-Stereo's released models"))
     assert len(found) == 2
     for command in found:
         done = subprocess.run(["bash", "-c", f"{command} debug=tiny".replace(
