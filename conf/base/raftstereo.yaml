@@ -1,10 +1,7 @@
 # @package _global_
-# RAFT-Stereo trained as the official train_stereo.py trains it, for the raftstereo_* experiments: the sequence loss, AdamW at 2e-4, the one-cycle schedule, gradients clipped at 1.
+# RAFT-Stereo trained as the official train_stereo.py trains it, for the raftstereo_* experiments: its own sequence loss, AdamW and one-cycle schedule (backbone=raftstereo's defaults, conf/training/), at the official 2e-4 with gradients clipped at 1.
 defaults:
   - override /backbone: raftstereo
-  - override /loss: sequence          # the PHOTO row's supervision replaces it with photo
-  - override /optimizer: raftstereo
-  - override /scheduler: raftstereo
 task:
   settings:
     train_stereo:
